@@ -1,0 +1,345 @@
+"""Typed, validated settings with the paper's defaults.
+
+Each section is a frozen dataclass; every field has a default, a unit and a one-line description
+(``setting(...)``). ``configs/default.yaml`` documents every key and overrides nothing; a user's
+YAML file overrides only the keys it names. Unknown keys and impossible values raise
+:class:`~roughsense.errors.ConfigError` naming the key (``grid.resolution``).
+
+    >>> cfg = load_config("configs/lunalab.yaml")      # or Config() for the paper's defaults
+    >>> cfg.grid.resolution
+    0.25
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+from typing import Any, Callable
+
+import yaml
+
+from .errors import ConfigError
+from .io.atomic import atomic_write_text
+
+Check = Callable[[Any], "str | None"]
+
+
+def setting(default: Any, unit: str, doc: str, check: Check | None = None, choices: tuple = ()):
+    """A config field: default value, unit ('-' if none), one-line doc, optional validity check."""
+    meta = {"unit": unit, "doc": doc, "check": check, "choices": choices}
+    if isinstance(default, (list, dict)):
+        return field(default_factory=lambda d=default: _copy(d), metadata=meta)
+    return field(default=default, metadata=meta)
+
+
+def _copy(v):
+    return [_copy(x) for x in v] if isinstance(v, list) else dict(v) if isinstance(v, dict) else v
+
+
+def positive(v):
+    return None if _is_num(v) and v > 0 else "must be a number > 0"
+
+
+def non_negative(v):
+    return None if _is_num(v) and v >= 0 else "must be a number >= 0"
+
+
+def fraction(v):
+    return None if _is_num(v) and 0 <= v <= 1 else "must be a number in [0, 1]"
+
+
+def int_at_least(n):
+    def check(v):
+        return None if isinstance(v, int) and not isinstance(v, bool) and v >= n else f"must be an integer >= {n}"
+    return check
+
+
+def _is_num(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def _pair(v) -> bool:
+    return isinstance(v, (list, tuple)) and len(v) == 2 and all(_is_num(x) for x in v)
+
+
+def bounds(v):
+    return None if _pair(v) and v[0] <= v[1] else "must be [low, high] with low <= high"
+
+
+def notch_bands(v):
+    if not isinstance(v, (list, tuple)) or not all(_pair(b) for b in v):
+        return "must be a list of [centre_hz, width_hz] pairs, e.g. [[27.5, 5.0]]"
+    for c, w in v:
+        if c <= 0 or w <= 0:
+            return f"band [{c}, {w}]: centre and width must be > 0 Hz"
+    return None
+
+
+# --------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class GridConfig:
+    """Grid geometry and the point selection for each cell."""
+
+    resolution: float = setting(0.25, "m", "edge length of a square grid cell", positive)
+    window: float = setting(5.0, "m", "edge of the local prediction window centred on the rover", positive)
+    height_cut: float = setting(
+        1.0, "m", "ignore points higher than this above the rover (whole-map mode: above the cell's lowest point)",
+        positive)
+    min_points: int = setting(10, "points", "a cell with fewer points gets no value of its own (unknown)",
+                              int_at_least(3))
+    fill_from_coarse: bool = setting(True, "-", "give sparse cells the value of the coarser cell they lie in, flagged")
+    coarse_factor: int = setting(4, "cells", "edge of the coarser fill cell, in fine cells", int_at_least(2))
+    frame: str = setting("map", "-", "frame id of the map the cells live in")
+
+
+@dataclass(frozen=True)
+class RoughnessConfig:
+    """Per-cell RANSAC plane fit and the point-cloud vibration proxy V_pc."""
+
+    engine: str = setting("batched", "-", "plane-fit engine: 'batched' (fast, compiled) or 'open3d' (segment_plane reference)",
+                          choices=("batched", "open3d"))
+    iterations: int = setting(100, "hypotheses", "RANSAC iterations (plane hypotheses) per cell", int_at_least(1))
+    inlier_threshold: float = setting(0.05, "m", "max point-to-plane distance of a RANSAC inlier", positive)
+    score_points: int = setting(
+        64, "points", "batched engine: points of a cell used to score each hypothesis (all if fewer)", int_at_least(3))
+    refine: bool = setting(True, "-", "refit the best plane by least squares on its inliers before the RMSE")
+    pc_max: float = setting(0.05, "m", "RMSE that maps to V_pc = 1 (fixed min-max normalisation, min = 0)", positive)
+    seed: int = setting(0, "-", "seed of the RANSAC sampling (per cell, independent of computation order)",
+                        int_at_least(0))
+
+
+@dataclass(frozen=True)
+class ImuConfig:
+    """Proprioceptive observation V_imu from linear acceleration."""
+
+    sample_rate: float = setting(200.0, "Hz", "nominal IMU sample rate", positive)
+    notch_bands: list = setting([[27.5, 5.0]], "Hz", "rover-induced bands removed before the norm: [[centre, width], ...]",
+                                notch_bands)
+    notch_order: int = setting(2, "-", "Butterworth band-stop order per band (second-order sections)", int_at_least(1))
+    window: int = setting(100, "samples", "sliding window k of the standard deviation", int_at_least(2))
+    speed_eps: float = setting(0.05, "m/s", "floor epsilon of the speed in the speed normalisation", positive)
+    imu_max: float = setting(5.0, "1/s", "V_imu_hat that maps to V_imu = 1 ((m/s^2)/(m/s))", positive)
+    rate_tolerance: float = setting(0.1, "-", "relative deviation of the measured from the nominal rate that is reported",
+                                    fraction)
+    max_gap: float = setting(0.1, "s", "a step between stamps longer than this is a gap (filter state is reset)", positive)
+
+
+@dataclass(frozen=True)
+class ImuCsvConfig:
+    """Column names and units of IMU / speed CSV files."""
+
+    time_column: str = setting("time", "-", "IMU CSV column holding the time stamp")
+    time_unit: str = setting("s", "-", "unit of the time column", choices=("s", "ms", "us", "ns"))
+    accel_columns: list = setting(["ax", "ay", "az"], "-", "IMU CSV columns of linear acceleration x, y, z")
+    accel_unit: str = setting("m/s^2", "-", "unit of the acceleration columns", choices=("m/s^2", "g"))
+    speed_time_column: str = setting("time", "-", "speed CSV column holding the time stamp")
+    speed_columns: list = setting(["v"], "-", "speed CSV column(s); several are averaged in absolute value (wheels)")
+
+
+@dataclass(frozen=True)
+class RlsConfig:
+    """Online correction V_corrected = alpha * V_pc + beta by recursive least squares."""
+
+    forgetting: float = setting(0.995, "-", "forgetting factor lambda", lambda v: None if _is_num(v) and 0 < v <= 1
+                                else "must be a number in (0, 1]")
+    theta0: list = setting([1.0, 0.0], "-", "initial [alpha, beta] (identity mapping)",
+                           lambda v: None if _pair(v) else "must be [alpha, beta]")
+    p0: float = setting(10.0, "-", "initial covariance P = p0 * I", positive)
+    denom_floor: float = setting(1e-6, "-", "floor of the gain denominator lambda + x^T P x", positive)
+    gate: float = setting(0.5, "score", "skip an update whose |V_imu - x^T theta| exceeds this (residual gating)",
+                          positive)
+    alpha_bounds: list = setting([0.0, 5.0], "-", "alpha is clipped to [low, high]", bounds)
+    beta_bounds: list = setting([-1.0, 1.0], "-", "beta is clipped to [low, high]", bounds)
+    inflation: float = setting(1e-6, "-", "added to the diagonal of P when it stops being symmetric positive definite",
+                               positive)
+    p_max: float = setting(1e6, "-", "P is reset to p0 * I when its trace exceeds this", positive)
+
+
+@dataclass(frozen=True)
+class BagConfig:
+    """Topics and frames read from a bag (the paper's defaults)."""
+
+    imu_topic: str = setting("/livox/imu", "-", "sensor_msgs/Imu topic")
+    cloud_topic: str = setting("/cloud_map", "-", "sensor_msgs/PointCloud2 accumulated SLAM map topic")
+    pose_source: str = setting("tf", "-", "where the rover pose comes from", choices=("tf", "odom"))
+    tf_topic: str = setting("/tf", "-", "tf2_msgs/TFMessage topic")
+    odom_topic: str = setting("/odom", "-", "nav_msgs/Odometry topic (pose if pose_source=odom; speed if speed_source=odom)")
+    speed_source: str = setting("cmd_vel", "-", "where the speed comes from", choices=("cmd_vel", "odom"))
+    cmd_vel_topic: str = setting("/cmd_vel", "-", "geometry_msgs/Twist (or TwistStamped) topic")
+    map_frame: str = setting("map", "-", "fixed frame of the map and the poses")
+    base_frame: str = setting("base_footprint", "-", "rover body frame")
+
+
+@dataclass(frozen=True)
+class EstimatorConfig:
+    """When an update runs and what it observes."""
+
+    hysteresis: float = setting(0.05, "m", "the rover must be this far inside a new cell before it counts as entered",
+                                non_negative)
+    min_samples: int = setting(20, "samples", "a cell is observed only from at least this many IMU samples taken while moving",
+                               int_at_least(1))
+    min_speed: float = setting(0.02, "m/s", "samples taken slower than this are not used for observation", non_negative)
+    log_radius: int = setting(12, "cells", "predictions of cells up to this many cells away are logged at each update",
+                              int_at_least(0))
+
+
+@dataclass(frozen=True)
+class Config:
+    """All settings. ``Config()`` is the paper's defaults."""
+
+    grid: GridConfig = field(default_factory=GridConfig)
+    roughness: RoughnessConfig = field(default_factory=RoughnessConfig)
+    imu: ImuConfig = field(default_factory=ImuConfig)
+    imu_csv: ImuCsvConfig = field(default_factory=ImuCsvConfig)
+    rls: RlsConfig = field(default_factory=RlsConfig)
+    bag: BagConfig = field(default_factory=BagConfig)
+    estimator: EstimatorConfig = field(default_factory=EstimatorConfig)
+
+    def __post_init__(self):
+        for sec in fields(self):
+            _validate_section(sec.name, getattr(self, sec.name))
+        if self.grid.window < self.grid.resolution:
+            raise ConfigError(f"grid.window = {self.grid.window} m is smaller than one cell "
+                              f"(grid.resolution = {self.grid.resolution} m)")
+
+    def replace(self, **sections: dict) -> Config:
+        """A copy with some keys changed: ``cfg.replace(grid={"resolution": 0.5})``."""
+        return from_dict(_merge(to_dict(self), sections))
+
+
+def _validate_section(name: str, sec: Any) -> None:
+    for f in fields(sec):
+        v = getattr(sec, f.name)
+        key = f"{name}.{f.name}"
+        expected = f.type if isinstance(f.type, str) else f.type.__name__
+        if expected == "float" and not _is_num(v):
+            raise ConfigError(f"{key} = {v!r}: expected a finite number")
+        if expected == "int" and (not isinstance(v, int) or isinstance(v, bool)):
+            raise ConfigError(f"{key} = {v!r}: expected an integer")
+        if expected == "bool" and not isinstance(v, bool):
+            raise ConfigError(f"{key} = {v!r}: expected true or false")
+        if expected == "str" and not isinstance(v, str):
+            raise ConfigError(f"{key} = {v!r}: expected a string")
+        if expected == "list" and not isinstance(v, (list, tuple)):
+            raise ConfigError(f"{key} = {v!r}: expected a list")
+        choices = f.metadata.get("choices")
+        if choices and v not in choices:
+            raise ConfigError(f"{key} = {v!r}: expected one of {', '.join(map(repr, choices))}")
+        check = f.metadata.get("check")
+        if check is not None:
+            msg = check(v)
+            if msg:
+                raise ConfigError(f"{key} = {v!r}: {msg}")
+
+
+def _merge(base: dict, over: dict) -> dict:
+    out = dict(base)
+    for k, v in over.items():
+        out[k] = _merge(base.get(k, {}), v) if isinstance(v, dict) and isinstance(base.get(k), dict) else v
+    return out
+
+
+def to_dict(cfg: Config) -> dict:
+    """Plain nested dict of a config (lists, not tuples)."""
+    return {s.name: {f.name: _copy(getattr(getattr(cfg, s.name), f.name)) for f in fields(getattr(cfg, s.name))}
+            for s in fields(cfg)}
+
+
+def from_dict(d: dict | None, source: str = "config") -> Config:
+    """Build a validated Config from a (partial) nested dict; unknown keys are rejected."""
+    d = d or {}
+    if not isinstance(d, dict):
+        raise ConfigError(f"{source}: expected a mapping of sections (grid:, roughness:, ...), got {type(d).__name__}")
+    sections = {s.name: s for s in fields(Config)}
+    kwargs = {}
+    for name, values in d.items():
+        if name not in sections:
+            raise ConfigError(f"{source}: unknown section '{name}' (known: {', '.join(sections)})")
+        if values is None:
+            continue
+        if not isinstance(values, dict):
+            raise ConfigError(f"{source}: section '{name}' must be a mapping of keys")
+        cls = sections[name].default_factory
+        known = {f.name: f for f in fields(cls)}
+        for k in values:
+            if k not in known:
+                raise ConfigError(f"{source}: unknown key '{name}.{k}' (known: {', '.join(known)})")
+        vals = {}
+        for k, v in values.items():
+            ftype = known[k].type if isinstance(known[k].type, str) else known[k].type.__name__
+            if ftype == "float" and isinstance(v, int) and not isinstance(v, bool):
+                v = float(v)
+            vals[k] = v
+        try:
+            kwargs[name] = cls(**vals)
+        except ConfigError:
+            raise
+        except TypeError as e:  # pragma: no cover - guarded by the key check above
+            raise ConfigError(f"{source}: section '{name}': {e}") from None
+    try:
+        return Config(**kwargs)
+    except ConfigError as e:
+        raise ConfigError(f"{source}: {e}") from None
+
+
+def load_config(path: str | os.PathLike | None = None, overrides: dict | None = None) -> Config:
+    """Defaults, overridden by a YAML file (if given), then by ``overrides``."""
+    data: dict = {}
+    src = "config"
+    if path is not None:
+        p = Path(path)
+        src = str(p)
+        if not p.is_file():
+            raise ConfigError(f"config file {p} does not exist")
+        try:
+            data = yaml.safe_load(p.read_text()) or {}
+        except yaml.YAMLError as e:
+            raise ConfigError(f"config file {p} is not valid YAML: {e}") from None
+        if not isinstance(data, dict):
+            raise ConfigError(f"config file {p}: expected a mapping of sections, got {type(data).__name__}")
+    if overrides:
+        data = _merge(data, overrides)
+    return from_dict(data, src)
+
+
+def describe(cfg: Config | None = None) -> str:
+    """The config as commented YAML: every key with its unit and description."""
+    cfg = cfg or Config()
+    lines = ["# RoughSense configuration. Every key, its unit and meaning; values are the paper's defaults.",
+             "# A config file needs only the keys it changes. Unknown keys are an error.", ""]
+    for s in fields(cfg):
+        sec = getattr(cfg, s.name)
+        lines.append(f"{s.name}:  # {type(sec).__doc__.strip().splitlines()[0]}")
+        for f in fields(sec):
+            v = getattr(sec, f.name)
+            dumped = yaml.safe_dump(_copy(v), default_flow_style=True).strip()
+            if dumped.endswith("..."):
+                dumped = dumped[:-3].strip()
+            unit = f.metadata.get("unit", "-")
+            doc = f.metadata.get("doc", "")
+            choices = f.metadata.get("choices")
+            extra = f" (one of: {', '.join(choices)})" if choices else ""
+            lines.append(f"  {f.name}: {dumped}  # [{unit}] {doc}{extra}")
+        lines.append("")
+    return "\n".join(lines)
+
+
+def save_config(cfg: Config, path: str | os.PathLike) -> Path:
+    """Write the resolved config (commented YAML) atomically."""
+    return atomic_write_text(path, describe(cfg))
+
+
+def field_docs() -> dict[str, tuple[str, str]]:
+    """``{"grid.resolution": ("m", "edge length ..."), ...}`` for help texts."""
+    out = {}
+    for s in fields(Config):
+        for f in fields(s.default_factory):
+            out[f"{s.name}.{f.name}"] = (f.metadata.get("unit", "-"), f.metadata.get("doc", ""))
+    return out
+
+
+__all__ = ["Config", "GridConfig", "RoughnessConfig", "ImuConfig", "ImuCsvConfig", "RlsConfig", "BagConfig",
+           "EstimatorConfig", "load_config", "from_dict", "to_dict", "describe", "save_config", "atomic_write_text",
+           "field_docs"]

@@ -1,0 +1,1 @@
+"""Readers and writers: point clouds (Open3D), CSV (pandas), bags (rosbags), atomic outputs."""
