@@ -150,11 +150,16 @@ class RlsConfig:
     denom_floor: float = setting(1e-6, "-", "floor of the gain denominator lambda + x^T P x", positive)
     gate: float = setting(0.5, "score", "skip an update whose |V_imu - x^T theta| exceeds this (residual gating)",
                           positive)
+    gate_patience: int = setting(
+        10, "updates", "after this many consecutive gated residuals the change is taken as real: P is reset to "
+        "p0 * I and the update is accepted (0 disables gating)", int_at_least(0))
     alpha_bounds: list = setting([0.0, 5.0], "-", "alpha is clipped to [low, high]", bounds)
     beta_bounds: list = setting([-1.0, 1.0], "-", "beta is clipped to [low, high]", bounds)
-    inflation: float = setting(1e-6, "-", "added to the diagonal of P when it stops being symmetric positive definite",
-                               positive)
-    p_max: float = setting(1e6, "-", "P is reset to p0 * I when its trace exceeds this", positive)
+    inflation: float = setting(1e-6, "-", "added to the diagonal of P when it stops being symmetric positive definite "
+                               "(P is reset to p0 * I if that does not restore it)", positive)
+    p_max: float = setting(1e6, "-", "P is reset to p0 * I when its trace exceeds this (covariance wind-up under "
+                           "poor excitation)", positive)
+    clip_output: bool = setting(True, "-", "clip the corrected score alpha * V_pc + beta to the score range [0, 1]")
 
 
 @dataclass(frozen=True)
