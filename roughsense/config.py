@@ -14,9 +14,10 @@ from __future__ import annotations
 
 import math
 import os
+from collections.abc import Callable
 from dataclasses import dataclass, field, fields
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import yaml
 
@@ -121,9 +122,33 @@ class ImuConfig:
     window: int = setting(100, "samples", "sliding window k of the standard deviation", int_at_least(2))
     speed_eps: float = setting(0.05, "m/s", "floor epsilon of the speed in the speed normalisation", positive)
     imu_max: float = setting(5.0, "1/s", "V_imu_hat that maps to V_imu = 1 ((m/s^2)/(m/s))", positive)
-    rate_tolerance: float = setting(0.1, "-", "relative deviation of the measured from the nominal rate that is reported",
-                                    fraction)
+    rate_tolerance: float = setting(
+        0.1, "-", "a measured rate deviating from sample_rate by more than this fraction is rejected (the notch bands "
+        "would land on the wrong frequencies; usually a wrong sample_rate or imu_csv.time_unit)", fraction)
     max_gap: float = setting(0.1, "s", "a step between stamps longer than this is a gap (filter state is reset)", positive)
+    gravity: str = setting(
+        "keep", "-", "'keep': norm of the filtered acceleration as measured, gravity included (the paper's input; "
+        "the constant |g| is removed by the window std and the norm is tilt-independent); 'highpass': also remove "
+        "gravity and slow tilt per axis with a causal Butterworth high-pass at highpass_hz before the norm",
+        choices=("keep", "highpass"))
+    highpass_hz: float = setting(0.5, "Hz", "corner of the per-axis high-pass used when gravity = 'highpass'", positive)
+    highpass_order: int = setting(2, "-", "Butterworth order of that high-pass", int_at_least(1))
+    imu_max_percentile: float = setting(
+        99.0, "%", "percentile of V_imu_hat (samples taken while moving) proposed as imu_max by the calibration helper",
+        lambda v: None if _is_num(v) and 0 < v <= 100 else "must be a number in (0, 100]")
+    spectrum_segment: float = setting(2.0, "s", "Welch segment length of the resonance finder (resolution 1/segment Hz)",
+                                      positive)
+    spectrum_prominence: float = setting(
+        10.0, "dB", "a spectral peak must stand this far above its surroundings (scipy find_peaks prominence)", positive)
+    spectrum_tolerance: float = setting(
+        1.0, "Hz", "peaks of the stationary and moving spectra closer than this are the same (rover-induced) line",
+        positive)
+    spectrum_min_width: float = setting(
+        5.0, "Hz", "narrowest notch band written for a found line (the paper's 5 Hz); wider if the line is wider",
+        positive)
+    spectrum_fmin: float = setting(
+        2.0, "Hz", "peaks below this are ignored (body motion and driving dynamics, not a resonance to notch)",
+        non_negative)
 
 
 @dataclass(frozen=True)
@@ -135,6 +160,7 @@ class ImuCsvConfig:
     accel_columns: list = setting(["ax", "ay", "az"], "-", "IMU CSV columns of linear acceleration x, y, z")
     accel_unit: str = setting("m/s^2", "-", "unit of the acceleration columns", choices=("m/s^2", "g"))
     speed_time_column: str = setting("time", "-", "speed CSV column holding the time stamp")
+    speed_time_unit: str = setting("s", "-", "unit of the speed CSV time column", choices=("s", "ms", "us", "ns"))
     speed_columns: list = setting(["v"], "-", "speed CSV column(s); several are averaged in absolute value (wheels)")
 
 

@@ -1,0 +1,78 @@
+# RoughSense configuration. Every key, its unit and meaning; values are the paper's defaults.
+# A config file needs only the keys it changes. Unknown keys are an error.
+
+grid:  # Grid geometry and the point selection for each cell.
+  resolution: 0.25  # [m] edge length of a square grid cell
+  window: 5.0  # [m] edge of the local prediction window centred on the rover
+  height_cut: 1.0  # [m] ignore points higher than this above the rover (whole-map mode: above the cell's lowest point)
+  min_points: 10  # [points] a cell with fewer points gets no value of its own (unknown)
+  fill_from_coarse: true  # [-] give sparse cells the value of the coarser cell they lie in, flagged
+  coarse_factor: 4  # [cells] edge of the coarser fill cell, in fine cells
+  frame: map  # [-] frame id of the map the cells live in
+
+roughness:  # Per-cell RANSAC plane fit and the point-cloud vibration proxy V_pc.
+  engine: batched  # [-] plane-fit engine: 'batched' (fast, compiled) or 'open3d' (segment_plane reference) (one of: batched, open3d)
+  iterations: 100  # [hypotheses] RANSAC iterations (plane hypotheses) per cell
+  inlier_threshold: 0.05  # [m] max point-to-plane distance of a RANSAC inlier
+  score_points: 64  # [points] batched engine: points of a cell used to score each hypothesis (all if fewer)
+  refine: true  # [-] refit the best plane by least squares on its inliers before the RMSE
+  pc_max: 0.05  # [m] RMSE that maps to V_pc = 1 (fixed min-max normalisation, min = 0)
+  seed: 0  # [-] seed of the RANSAC sampling (per cell, independent of computation order)
+
+imu:  # Proprioceptive observation V_imu from linear acceleration.
+  sample_rate: 200.0  # [Hz] nominal IMU sample rate
+  notch_bands: [[27.5, 5.0]]  # [Hz] rover-induced bands removed before the norm: [[centre, width], ...]
+  notch_order: 2  # [-] Butterworth band-stop order per band (second-order sections)
+  window: 100  # [samples] sliding window k of the standard deviation
+  speed_eps: 0.05  # [m/s] floor epsilon of the speed in the speed normalisation
+  imu_max: 5.0  # [1/s] V_imu_hat that maps to V_imu = 1 ((m/s^2)/(m/s))
+  rate_tolerance: 0.1  # [-] a measured rate deviating from sample_rate by more than this fraction is rejected (the notch bands would land on the wrong frequencies; usually a wrong sample_rate or imu_csv.time_unit)
+  max_gap: 0.1  # [s] a step between stamps longer than this is a gap (filter state is reset)
+  gravity: keep  # [-] 'keep': norm of the filtered acceleration as measured, gravity included (the paper's input; the constant |g| is removed by the window std and the norm is tilt-independent); 'highpass': also remove gravity and slow tilt per axis with a causal Butterworth high-pass at highpass_hz before the norm (one of: keep, highpass)
+  highpass_hz: 0.5  # [Hz] corner of the per-axis high-pass used when gravity = 'highpass'
+  highpass_order: 2  # [-] Butterworth order of that high-pass
+  imu_max_percentile: 99.0  # [%] percentile of V_imu_hat (samples taken while moving) proposed as imu_max by the calibration helper
+  spectrum_segment: 2.0  # [s] Welch segment length of the resonance finder (resolution 1/segment Hz)
+  spectrum_prominence: 10.0  # [dB] a spectral peak must stand this far above its surroundings (scipy find_peaks prominence)
+  spectrum_tolerance: 1.0  # [Hz] peaks of the stationary and moving spectra closer than this are the same (rover-induced) line
+  spectrum_min_width: 5.0  # [Hz] narrowest notch band written for a found line (the paper's 5 Hz); wider if the line is wider
+  spectrum_fmin: 2.0  # [Hz] peaks below this are ignored (body motion and driving dynamics, not a resonance to notch)
+
+imu_csv:  # Column names and units of IMU / speed CSV files.
+  time_column: time  # [-] IMU CSV column holding the time stamp
+  time_unit: s  # [-] unit of the time column (one of: s, ms, us, ns)
+  accel_columns: [ax, ay, az]  # [-] IMU CSV columns of linear acceleration x, y, z
+  accel_unit: m/s^2  # [-] unit of the acceleration columns (one of: m/s^2, g)
+  speed_time_column: time  # [-] speed CSV column holding the time stamp
+  speed_time_unit: s  # [-] unit of the speed CSV time column (one of: s, ms, us, ns)
+  speed_columns: [v]  # [-] speed CSV column(s); several are averaged in absolute value (wheels)
+
+rls:  # Online correction V_corrected = alpha * V_pc + beta by recursive least squares.
+  forgetting: 0.995  # [-] forgetting factor lambda
+  theta0: [1.0, 0.0]  # [-] initial [alpha, beta] (identity mapping)
+  p0: 10.0  # [-] initial covariance P = p0 * I
+  denom_floor: 1.0e-06  # [-] floor of the gain denominator lambda + x^T P x
+  gate: 0.5  # [score] skip an update whose |V_imu - x^T theta| exceeds this (residual gating)
+  gate_patience: 10  # [updates] after this many consecutive gated residuals the change is taken as real: P is reset to p0 * I and the update is accepted (0 disables gating)
+  alpha_bounds: [0.0, 5.0]  # [-] alpha is clipped to [low, high]
+  beta_bounds: [-1.0, 1.0]  # [-] beta is clipped to [low, high]
+  inflation: 1.0e-06  # [-] added to the diagonal of P when it stops being symmetric positive definite (P is reset to p0 * I if that does not restore it)
+  p_max: 1000000.0  # [-] P is reset to p0 * I when its trace exceeds this (covariance wind-up under poor excitation)
+  clip_output: true  # [-] clip the corrected score alpha * V_pc + beta to the score range [0, 1]
+
+bag:  # Topics and frames read from a bag (the paper's defaults).
+  imu_topic: /livox/imu  # [-] sensor_msgs/Imu topic
+  cloud_topic: /cloud_map  # [-] sensor_msgs/PointCloud2 accumulated SLAM map topic
+  pose_source: tf  # [-] where the rover pose comes from (one of: tf, odom)
+  tf_topic: /tf  # [-] tf2_msgs/TFMessage topic
+  odom_topic: /odom  # [-] nav_msgs/Odometry topic (pose if pose_source=odom; speed if speed_source=odom)
+  speed_source: cmd_vel  # [-] where the speed comes from (one of: cmd_vel, odom)
+  cmd_vel_topic: /cmd_vel  # [-] geometry_msgs/Twist (or TwistStamped) topic
+  map_frame: map  # [-] fixed frame of the map and the poses
+  base_frame: base_footprint  # [-] rover body frame
+
+estimator:  # When an update runs and what it observes.
+  hysteresis: 0.05  # [m] the rover must be this far inside a new cell before it counts as entered
+  min_samples: 20  # [samples] a cell is observed only from at least this many IMU samples taken while moving
+  min_speed: 0.02  # [m/s] samples taken slower than this are not used for observation
+  log_radius: 12  # [cells] predictions of cells up to this many cells away are logged at each update

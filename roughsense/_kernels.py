@@ -1,0 +1,344 @@
+"""Compiled (numba) kernels: binning by counting sort, per-cell point selection, batched RANSAC,
+least-squares refit and residual RMSE, content hashes. Pure numerics, no I/O.
+
+Cells are described by *ranges* into a point array sorted by cell: cell ``c`` owns the ranges
+``rstart[c] .. rstart[c+1]`` of ``(rbeg[r], rend[r])``. A fine cell has one range; a coarse
+(fill) cell has the ranges of its fine children. Every random choice is drawn from a generator
+seeded by ``(seed, kx, ky)`` of the cell, so a cell's result does not depend on which other cells
+are computed with it or in which order.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+OK, EMPTY, SPARSE, DEGENERATE = 0, 1, 2, 3
+
+_C1 = np.uint64(0x9E3779B97F4A7C15)
+_C2 = np.uint64(0xBF58476D1CE4E5B9)
+_C3 = np.uint64(0x94D049BB133111EB)
+_M32 = 0xFFFFFFFF
+
+
+@njit(cache=True)
+def counting_sort(lin, ncell):
+    """Stable counting sort of cell ids ``lin`` in [0, ncell): (order, starts[ncell+1])."""
+    n = lin.shape[0]
+    starts = np.zeros(ncell + 1, np.int64)
+    for i in range(n):
+        starts[lin[i] + 1] += 1
+    for c in range(ncell):
+        starts[c + 1] += starts[c]
+    pos = starts[:-1].copy()
+    order = np.empty(n, np.int64)
+    for i in range(n):
+        c = lin[i]
+        order[pos[c]] = i
+        pos[c] += 1
+    return order, starts
+
+
+@njit(cache=True, inline="always")
+def _mix(z):
+    z = (z ^ (z >> np.uint64(30))) * _C2
+    z = (z ^ (z >> np.uint64(27))) * _C3
+    return z ^ (z >> np.uint64(31))
+
+
+@njit(cache=True, inline="always")
+def _cell_state(seed, kx, ky):
+    s = _mix(np.uint64(seed) * _C1 + np.uint64(17))
+    s = _mix(s ^ (np.uint64(kx & _M32) * _C2))
+    s = _mix(s ^ (np.uint64(ky & _M32) * _C3))
+    return s
+
+
+@njit(cache=True)
+def gather_select(pts, rstart, rbeg, rend, c, zref, cell_min_mode, cut, buf):
+    """Copy cell c's points into buf, keeping z <= (zref or the cell's lowest z) + cut.
+    Returns the number kept (first rows of buf)."""
+    m = 0
+    zmin = np.inf
+    for r in range(rstart[c], rstart[c + 1]):
+        for i in range(rbeg[r], rend[r]):
+            buf[m, 0] = pts[i, 0]
+            buf[m, 1] = pts[i, 1]
+            buf[m, 2] = pts[i, 2]
+            if pts[i, 2] < zmin:
+                zmin = pts[i, 2]
+            m += 1
+    if m == 0:
+        return 0
+    zmax = (zmin if cell_min_mode else zref) + cut
+    n = 0
+    for i in range(m):
+        if buf[i, 2] <= zmax:
+            if n != i:
+                buf[n, 0] = buf[i, 0]
+                buf[n, 1] = buf[i, 1]
+                buf[n, 2] = buf[i, 2]
+            n += 1
+    return n
+
+
+@njit(cache=True)
+def smallest_eigvec(a00, a01, a02, a11, a12, a22):
+    """Eigenvalues (ascending) and the unit eigenvector of the smallest one of a symmetric 3x3
+    matrix (closed form, trigonometric method)."""
+    p1 = a01 * a01 + a02 * a02 + a12 * a12
+    q = (a00 + a11 + a22) / 3.0
+    p2 = (a00 - q) ** 2 + (a11 - q) ** 2 + (a22 - q) ** 2 + 2.0 * p1
+    if p2 <= 1e-300:
+        return q, q, q, 0.0, 0.0, 1.0
+    p = math.sqrt(p2 / 6.0)
+    b00 = (a00 - q) / p
+    b11 = (a11 - q) / p
+    b22 = (a22 - q) / p
+    b01 = a01 / p
+    b02 = a02 / p
+    b12 = a12 / p
+    detb = b00 * (b11 * b22 - b12 * b12) - b01 * (b01 * b22 - b12 * b02) + b02 * (b01 * b12 - b11 * b02)
+    r = min(1.0, max(-1.0, detb / 2.0))
+    phi = math.acos(r) / 3.0
+    e_hi = q + 2.0 * p * math.cos(phi)
+    e_lo = q + 2.0 * p * math.cos(phi + 2.0 * math.pi / 3.0)
+    e_mid = 3.0 * q - e_hi - e_lo
+    # rows of A - e_lo I; the eigenvector is orthogonal to all of them
+    r0x, r0y, r0z = a00 - e_lo, a01, a02
+    r1x, r1y, r1z = a01, a11 - e_lo, a12
+    r2x, r2y, r2z = a02, a12, a22 - e_lo
+    c0x, c0y, c0z = r0y * r1z - r0z * r1y, r0z * r1x - r0x * r1z, r0x * r1y - r0y * r1x
+    c1x, c1y, c1z = r0y * r2z - r0z * r2y, r0z * r2x - r0x * r2z, r0x * r2y - r0y * r2x
+    c2x, c2y, c2z = r1y * r2z - r1z * r2y, r1z * r2x - r1x * r2z, r1x * r2y - r1y * r2x
+    n0 = c0x * c0x + c0y * c0y + c0z * c0z
+    n1 = c1x * c1x + c1y * c1y + c1z * c1z
+    n2 = c2x * c2x + c2y * c2y + c2z * c2z
+    if n0 >= n1 and n0 >= n2:
+        vx, vy, vz, nn = c0x, c0y, c0z, n0
+    elif n1 >= n2:
+        vx, vy, vz, nn = c1x, c1y, c1z, n1
+    else:
+        vx, vy, vz, nn = c2x, c2y, c2z, n2
+    if nn <= 0.0:
+        return e_lo, e_mid, e_hi, 0.0, 0.0, 1.0
+    s = 1.0 / math.sqrt(nn)
+    return e_lo, e_mid, e_hi, vx * s, vy * s, vz * s
+
+
+@njit(cache=True)
+def ransac_best(local, n, kx, ky, seed, iters, thr, score_points):
+    """Best of ``iters`` 3-point plane hypotheses by inlier count on a fixed subset of at most
+    ``score_points`` points. Returns (nx, ny, nz, d, valid) with the plane n.p = d."""
+    state = _cell_state(seed, kx, ky)
+    m = n if n <= score_points else score_points
+    best = -1
+    bx, by, bz, bd = 0.0, 0.0, 1.0, 0.0
+    un = np.uint64(n)
+    for _ in range(iters):
+        state = state + _C1
+        i1 = np.int64(_mix(state) % un)
+        state = state + _C1
+        i2 = np.int64(_mix(state) % un)
+        state = state + _C1
+        i3 = np.int64(_mix(state) % un)
+        if i1 == i2 or i1 == i3 or i2 == i3:
+            continue
+        ux = local[i2, 0] - local[i1, 0]
+        uy = local[i2, 1] - local[i1, 1]
+        uz = local[i2, 2] - local[i1, 2]
+        vx = local[i3, 0] - local[i1, 0]
+        vy = local[i3, 1] - local[i1, 1]
+        vz = local[i3, 2] - local[i1, 2]
+        nx = uy * vz - uz * vy
+        ny = uz * vx - ux * vz
+        nz = ux * vy - uy * vx
+        nn = math.sqrt(nx * nx + ny * ny + nz * nz)
+        lu = ux * ux + uy * uy + uz * uz
+        lv = vx * vx + vy * vy + vz * vz
+        if nn <= 1e-9 * (lu + lv) or nn == 0.0:
+            continue
+        nx /= nn
+        ny /= nn
+        nz /= nn
+        d = nx * local[i1, 0] + ny * local[i1, 1] + nz * local[i1, 2]
+        cnt = 0
+        for j in range(m):
+            k = j if n <= score_points else (j * n) // score_points
+            r = nx * local[k, 0] + ny * local[k, 1] + nz * local[k, 2] - d
+            if -thr <= r <= thr:
+                cnt += 1
+        if cnt > best:
+            best = cnt
+            bx, by, bz, bd = nx, ny, nz, d
+    return bx, by, bz, bd, best >= 0
+
+
+@njit(cache=True)
+def finish_plane(local, n, nx, ny, nz, d, thr, refine):
+    """Refit the plane by least squares on its inliers (optional, two rounds) and compute the RMSE of the
+    point-to-plane residuals of all n points. Returns (rmse, inlier_ratio, nx, ny, nz, cx, cy, cz)
+    with (cx, cy, cz) a point of the plane (local coordinates) and nz >= 0."""
+    cx = 0.0
+    cy = 0.0
+    cz = 0.0
+    for _ in range(2 if refine else 0):  # least-squares refit on the inliers, twice (local optimisation)
+        k = 0
+        sx = 0.0
+        sy = 0.0
+        sz = 0.0
+        for i in range(n):
+            r = nx * local[i, 0] + ny * local[i, 1] + nz * local[i, 2] - d
+            if -thr <= r <= thr:
+                sx += local[i, 0]
+                sy += local[i, 1]
+                sz += local[i, 2]
+                k += 1
+        if k < 3:
+            break
+        mx, my, mz = sx / k, sy / k, sz / k
+        a00 = a01 = a02 = a11 = a12 = a22 = 0.0
+        for i in range(n):
+            r = nx * local[i, 0] + ny * local[i, 1] + nz * local[i, 2] - d
+            if -thr <= r <= thr:
+                px = local[i, 0] - mx
+                py = local[i, 1] - my
+                pz = local[i, 2] - mz
+                a00 += px * px
+                a01 += px * py
+                a02 += px * pz
+                a11 += py * py
+                a12 += py * pz
+                a22 += pz * pz
+        e0, e1, e2, vx, vy, vz = smallest_eigvec(a00 / k, a01 / k, a02 / k, a11 / k, a12 / k, a22 / k)
+        if not e1 > 1e-12 * max(e2, 1e-300):  # inliers do not span a plane: keep the hypothesis
+            break
+        nx, ny, nz = vx, vy, vz
+        cx, cy, cz = mx, my, mz
+        d = nx * cx + ny * cy + nz * cz
+    if nz < 0.0:
+        nx, ny, nz, d = -nx, -ny, -nz, -d
+    if cx == 0.0 and cy == 0.0 and cz == 0.0:
+        cx, cy, cz = nx * d, ny * d, nz * d
+    ss = 0.0
+    inl = 0
+    for i in range(n):
+        r = nx * local[i, 0] + ny * local[i, 1] + nz * local[i, 2] - d
+        ss += r * r
+        if -thr <= r <= thr:
+            inl += 1
+    return math.sqrt(ss / n), inl / n, nx, ny, nz, cx, cy, cz
+
+
+@njit(cache=True)
+def center_and_check(buf, n):
+    """Subtract the centroid in place; return (mx, my, mz, collinear) where collinear means the
+    points do not span a plane (second covariance eigenvalue ~ 0)."""
+    mx = 0.0
+    my = 0.0
+    mz = 0.0
+    for i in range(n):
+        mx += buf[i, 0]
+        my += buf[i, 1]
+        mz += buf[i, 2]
+    mx /= n
+    my /= n
+    mz /= n
+    a00 = a01 = a02 = a11 = a12 = a22 = 0.0
+    for i in range(n):
+        px = buf[i, 0] - mx
+        py = buf[i, 1] - my
+        pz = buf[i, 2] - mz
+        buf[i, 0] = px
+        buf[i, 1] = py
+        buf[i, 2] = pz
+        a00 += px * px
+        a01 += px * py
+        a02 += px * pz
+        a11 += py * py
+        a12 += py * pz
+        a22 += pz * pz
+    e0, e1, e2, vx, vy, vz = smallest_eigvec(a00 / n, a01 / n, a02 / n, a11 / n, a12 / n, a22 / n)
+    collinear = e1 <= 1e-10 * e2 or e2 <= 1e-20
+    return mx, my, mz, collinear
+
+
+@njit(cache=True)
+def fit_cells(pts, rstart, rbeg, rend, kxs, kys, zref, cell_min_mode, cut, seed, iters, thr, score_points,
+              min_points, refine, res):
+    """Batched engine over all cells: returns (rmse, npts, inlier_ratio, normal[C,3], zc, status).
+
+    ``zc`` is the height [m] of the fitted plane at the cell centre (world frame)."""
+    C = rstart.shape[0] - 1
+    rmse = np.full(C, np.nan)
+    inl = np.full(C, np.nan)
+    normal = np.full((C, 3), np.nan)
+    zc = np.full(C, np.nan)
+    npts = np.zeros(C, np.int64)
+    status = np.zeros(C, np.int8)
+    maxn = 0
+    for c in range(C):
+        m = 0
+        for r in range(rstart[c], rstart[c + 1]):
+            m += rend[r] - rbeg[r]
+        if m > maxn:
+            maxn = m
+    buf = np.empty((max(maxn, 1), 3))
+    for c in range(C):
+        n = gather_select(pts, rstart, rbeg, rend, c, zref[c], cell_min_mode, cut, buf)
+        npts[c] = n
+        if n == 0:
+            status[c] = EMPTY
+            continue
+        if n < min_points:
+            status[c] = SPARSE
+            continue
+        mx, my, mz, collinear = center_and_check(buf, n)
+        if collinear:
+            status[c] = DEGENERATE
+            continue
+        nx, ny, nz, d, valid = ransac_best(buf, n, kxs[c], kys[c], seed, iters, thr, score_points)
+        if not valid:
+            status[c] = DEGENERATE
+            continue
+        e, ir, nx, ny, nz, px, py, pz = finish_plane(buf, n, nx, ny, nz, d, thr, refine)
+        rmse[c] = e
+        inl[c] = ir
+        normal[c, 0] = nx
+        normal[c, 1] = ny
+        normal[c, 2] = nz
+        # plane height at the cell centre: n.(q - p) = 0 with q = (xc, yc, z)
+        qx = (kxs[c] + 0.5) * res - mx
+        qy = (kys[c] + 0.5) * res - my
+        if nz > 0.05:
+            zc[c] = mz + pz - (nx * (qx - px) + ny * (qy - py)) / nz
+        else:
+            zc[c] = mz + pz
+    return rmse, npts, inl, normal, zc, status
+
+
+@njit(cache=True)
+def cell_hashes(ptsu, rstart, rbeg, rend, pts_z, zref, cell_min_mode, cut):
+    """A 64-bit hash of each cell's selected points (bits of x, y, z in order) and their count."""
+    C = rstart.shape[0] - 1
+    out = np.zeros(C, np.uint64)
+    for c in range(C):
+        zmin = np.inf
+        for r in range(rstart[c], rstart[c + 1]):
+            for i in range(rbeg[r], rend[r]):
+                if pts_z[i] < zmin:
+                    zmin = pts_z[i]
+        zmax = (zmin if cell_min_mode else zref[c]) + cut
+        h = np.uint64(1469598103934665603)
+        cnt = np.uint64(0)
+        for r in range(rstart[c], rstart[c + 1]):
+            for i in range(rbeg[r], rend[r]):
+                if pts_z[i] <= zmax:
+                    h = _mix(h ^ ptsu[i, 0]) + _C1
+                    h = _mix(h ^ ptsu[i, 1]) + _C2
+                    h = _mix(h ^ ptsu[i, 2]) + _C3
+                    cnt += np.uint64(1)
+        out[c] = _mix(h ^ cnt)
+    return out

@@ -1,0 +1,82 @@
+"""Points organised by grid cell (CSR layout), so that any set of cells is reached without
+scanning the cloud.
+
+``CellCloud(points, resolution)`` sorts the points by lattice cell with a stable counting sort
+(O(N + cells)) over the cloud's bounding rectangle of cells. ``ranges(geometry)`` gives the
+point ranges of the cells of any grid of the same lattice (a local window, the whole map, or a
+coarser fill grid), which is what the roughness engines consume.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import _kernels as K
+from .grid import GridGeometry, cell_keys
+
+
+class CellCloud:
+    """An accumulated map cloud binned by cell. ``points`` are float64 [m], sorted by cell."""
+
+    def __init__(self, points: np.ndarray, resolution: float, frame: str = "map"):
+        pts = np.ascontiguousarray(points, dtype=np.float64)
+        if pts.ndim != 2 or pts.shape[1] != 3:
+            raise ValueError(f"points must have shape (n, 3), got {pts.shape}")
+        self.resolution = float(resolution)
+        self.frame = frame
+        if pts.shape[0] == 0:
+            self.geometry = GridGeometry(self.resolution, (0, 0), (0, 0), frame)
+            self.points = pts
+            self.starts = np.zeros(1, np.int64)
+            return
+        kx, ky = cell_keys(pts[:, 0], pts[:, 1], self.resolution)
+        kx0, ky0 = int(kx.min()), int(ky.min())
+        self.geometry = GridGeometry.from_keys(kx0, ky0, int(kx.max()), int(ky.max()), self.resolution, frame)
+        lin = (ky - ky0) * self.geometry.nx + (kx - kx0)
+        order, self.starts = K.counting_sort(lin, self.geometry.size)
+        self.points = pts[order]
+
+    def __len__(self) -> int:
+        return int(self.points.shape[0])
+
+    @property
+    def counts(self) -> np.ndarray:
+        """Points per cell of ``self.geometry``, shape (ny, nx)."""
+        return np.diff(self.starts).reshape(self.geometry.shape)
+
+    def ranges(self, geometry: GridGeometry, factor: int = 1):
+        """Point ranges of every cell of ``geometry`` (row-major), as kernel inputs.
+
+        ``factor > 1`` treats ``geometry`` as a coarse grid whose cells hold ``factor x factor``
+        cells of this cloud's lattice. Returns (rstart, rbeg, rend, kx, ky) where kx, ky are the
+        lattice keys of ``geometry``'s cells.
+        """
+        gkx, gky = geometry.keys()
+        gkx = gkx.ravel()
+        gky = gky.ravel()
+        C = gkx.shape[0]
+        own = self.geometry
+        if factor == 1:
+            fx = gkx[:, None]
+            fy = gky[:, None]
+        else:
+            off = np.arange(factor, dtype=np.int64)
+            fx = (gkx[:, None, None] * factor + off[None, None, :]).repeat(factor, axis=1).reshape(C, -1)
+            fy = (gky[:, None, None] * factor + off[None, :, None]).repeat(factor, axis=2).reshape(C, -1)
+        col = fx - own.index0[0]
+        row = fy - own.index0[1]
+        ok = (col >= 0) & (col < own.nx) & (row >= 0) & (row < own.ny)
+        lin = np.where(ok, row * own.nx + col, 0)
+        beg = np.where(ok, self.starts[lin], 0)
+        end = np.where(ok, self.starts[lin + 1], 0)
+        per = fx.shape[1]
+        rstart = np.arange(0, C * per + 1, per, dtype=np.int64)
+        return rstart, beg.ravel().astype(np.int64), end.ravel().astype(np.int64), gkx, gky
+
+    def points_in(self, geometry: GridGeometry) -> np.ndarray:
+        """All points of the cells of ``geometry`` (copy)."""
+        _, beg, end, _, _ = self.ranges(geometry)
+        if beg.size == 0:
+            return np.empty((0, 3))
+        idx = np.concatenate([np.arange(b, e) for b, e in zip(beg, end) if e > b] or [np.empty(0, np.int64)])
+        return self.points[idx]

@@ -1,0 +1,210 @@
+"""A layered grid: named float32 layers over one :class:`GridGeometry`, NaN = unknown.
+
+Layers used across the toolkit (a cost map holds any subset; all are float32, NaN = unknown):
+
+- ``v_pc`` / ``v_pc_raw`` — predicted vibration, normalised [0, 1] / RMSE [m]
+- ``v_imu`` / ``v_imu_raw`` — observed vibration, normalised / raw [1/s]
+- ``v_corrected`` — alpha * V_pc + beta with the latest RLS parameters
+- ``observed`` — 1 where the rover has observed the cell, else 0
+- ``n_points``, ``inlier_ratio``, ``slope_deg``, ``normal_x/y/z``, ``z`` (plane height at the
+  cell centre [m]), ``status`` (0 ok, 1 empty, 2 sparse, 3 degenerate), ``filled`` (1 = from the
+  coarser cell)
+
+Saving (``.npz``) is lossless: the arrays, the geometry and the metadata round-trip exactly.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .errors import CostMapError, InputFileError
+from .grid import GridGeometry
+from .io.atomic import atomic_path
+
+FORMAT_VERSION = 1
+
+
+@dataclass
+class CostMap:
+    """Named float32 layers (each shaped ``geometry.shape``), plus free-form metadata."""
+
+    geometry: GridGeometry
+    layers: dict[str, np.ndarray] = field(default_factory=dict)
+    meta: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        self.layers = {k: self._check(k, v) for k, v in self.layers.items()}
+
+    def _check(self, name: str, arr) -> np.ndarray:
+        a = np.asarray(arr, dtype=np.float32)
+        if a.shape != self.geometry.shape:
+            raise CostMapError(f"layer '{name}' has shape {a.shape}, the grid is {self.geometry.shape}")
+        return a
+
+    # -- layers ----------------------------------------------------------------------------
+    def __getitem__(self, name: str) -> np.ndarray:
+        try:
+            return self.layers[name]
+        except KeyError:
+            raise CostMapError(f"cost map has no layer '{name}' (layers: {', '.join(self.layers) or 'none'})") from None
+
+    def __setitem__(self, name: str, arr) -> None:
+        self.layers[name] = self._check(name, arr)
+
+    def __contains__(self, name: str) -> bool:
+        return name in self.layers
+
+    @property
+    def names(self) -> list[str]:
+        return list(self.layers)
+
+    @classmethod
+    def empty(cls, geometry: GridGeometry, names, meta: dict | None = None) -> CostMap:
+        return cls(geometry, {n: np.full(geometry.shape, np.nan, np.float32) for n in names}, dict(meta or {}))
+
+    def known(self, layer: str = "v_pc") -> np.ndarray:
+        return np.isfinite(self[layer])
+
+    def summary(self, layer: str = "v_pc") -> dict:
+        a = self[layer]
+        k = a[np.isfinite(a)]
+        out = {"layer": layer, "cells": int(a.size), "known": int(k.size)}
+        if k.size:
+            out.update(min=float(k.min()), median=float(np.median(k)), max=float(k.max()))
+        return out
+
+    # -- growth and merge ------------------------------------------------------------------
+    def expanded(self, geometry: GridGeometry) -> CostMap:
+        """A copy on a larger grid holding this one (new cells unknown)."""
+        if geometry == self.geometry:
+            return self
+        out = CostMap.empty(geometry, self.names, self.meta)
+        if self.geometry.size:
+            rs, cs = geometry.slices_of(self.geometry)
+            for n, a in self.layers.items():
+                out.layers[n][rs, cs] = a
+        return out
+
+    def merge(self, local: CostMap, layers=None, margin_cells: int = 0) -> CostMap:
+        """Write ``local``'s known values into this map (growing it if needed); returns the map
+        that holds the result (``self`` when no growth was needed). ``margin_cells`` grows by
+        more than needed to make later growth rare."""
+        target = self
+        if not self.geometry.contains_grid(local.geometry):
+            g = self.geometry.union(local.geometry) if self.geometry.size else local.geometry
+            if margin_cells:
+                m = margin_cells
+                g = GridGeometry(g.resolution, (g.index0[0] - m, g.index0[1] - m), (g.ny + 2 * m, g.nx + 2 * m), g.frame)
+            target = self.expanded(g)
+        rs, cs = target.geometry.slices_of(local.geometry)
+        for n in (layers or local.names):
+            src = local[n]
+            if n not in target.layers:
+                target.layers[n] = np.full(target.geometry.shape, np.nan, np.float32)
+            dst = target.layers[n][rs, cs]
+            ok = np.isfinite(src)
+            dst[ok] = src[ok]
+        return target
+
+    def crop(self, geometry: GridGeometry) -> CostMap:
+        rs, cs = self.geometry.slices_of(geometry)
+        return CostMap(geometry, {n: a[rs, cs].copy() for n, a in self.layers.items()}, dict(self.meta))
+
+    def value_at(self, layer: str, x: float, y: float) -> float:
+        r, c = self.geometry.index_of(np.array([x]), np.array([y]))
+        if not self.geometry.inside(r, c)[0]:
+            return float("nan")
+        return float(self[layer][r[0], c[0]])
+
+    # -- tables ----------------------------------------------------------------------------
+    def to_dataframe(self, known_only: str | None = None):
+        """One row per cell: row, col, kx, ky, x, y [m] (centre) and every layer."""
+        import pandas as pd
+
+        kx, ky = self.geometry.keys()
+        xc, yc = self.geometry.centers()
+        rr, cc = np.indices(self.geometry.shape)
+        data = {"row": rr.ravel(), "col": cc.ravel(), "kx": kx.ravel(), "ky": ky.ravel(), "x": xc.ravel(),
+                "y": yc.ravel()}
+        data.update({n: a.ravel() for n, a in self.layers.items()})
+        df = pd.DataFrame(data)
+        if known_only:
+            df = df[np.isfinite(df[known_only])].reset_index(drop=True)
+        return df
+
+    # -- persistence -----------------------------------------------------------------------
+    def save(self, path: str | os.PathLike) -> Path:
+        """Lossless ``.npz`` (atomic)."""
+        p = Path(path)
+        if p.suffix != ".npz":
+            p = p.with_suffix(".npz")
+        header = {"format": "roughsense-costmap", "version": FORMAT_VERSION, "geometry": self.geometry.to_dict(),
+                  "layers": self.names, "meta": _jsonable(self.meta)}
+        arrays = {f"layer__{n}": a for n, a in self.layers.items()}
+        with atomic_path(p) as tmp:
+            with open(tmp, "wb") as fh:
+                np.savez_compressed(fh, header=np.array(json.dumps(header)), **arrays)
+        return p
+
+    @classmethod
+    def load(cls, path: str | os.PathLike) -> CostMap:
+        p = Path(path)
+        if not p.is_file():
+            raise InputFileError(f"cost map file {p} does not exist")
+        try:
+            with np.load(p, allow_pickle=False) as z:
+                header = json.loads(str(z["header"]))
+                if header.get("format") != "roughsense-costmap":
+                    raise CostMapError(f"{p} is not a RoughSense cost map (format {header.get('format')!r})")
+                layers = {n: z[f"layer__{n}"] for n in header["layers"]}
+        except CostMapError:
+            raise
+        except Exception as e:  # zipfile / pickle / key errors from a foreign or damaged file
+            raise InputFileError(f"{p} is not a readable RoughSense cost map (.npz): {e}") from None
+        return cls(GridGeometry.from_dict(header["geometry"]), layers, header.get("meta", {}))
+
+    def save_png(self, path, layer: str = "v_pc", **kw) -> Path:
+        from .plots import plot_costmap
+
+        return plot_costmap(self, layer, path=path, **kw)
+
+    def save_ply(self, path, layer: str = "v_pc", **kw) -> Path:
+        from .io.costmap_ply import write_costmap_ply
+
+        return write_costmap_ply(self, path, layer, **kw)
+
+    def _repr_png_(self):  # Jupyter: a cost map displays as its figure
+        import io
+
+        from .plots import plot_costmap
+
+        fig = plot_costmap(self, self.default_layer())
+        buf = io.BytesIO()
+        fig.savefig(buf, format="png", dpi=90, bbox_inches="tight")
+        import matplotlib.pyplot as plt
+
+        plt.close(fig)
+        return buf.getvalue()
+
+    def default_layer(self) -> str:
+        for n in ("v_corrected", "v_pc", "v_imu"):
+            if n in self.layers:
+                return n
+        return self.names[0] if self.names else "v_pc"
+
+
+def _jsonable(v):
+    if isinstance(v, dict):
+        return {str(k): _jsonable(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_jsonable(x) for x in v]
+    if isinstance(v, np.generic):
+        return v.item()
+    if isinstance(v, np.ndarray):
+        return v.tolist()
+    return v

@@ -1,0 +1,99 @@
+"""Matplotlib figures of cost maps (top-down). Agg backend; files are written atomically.
+
+Colour map: ``viridis`` for every [0, 1] vibration layer (perceptually uniform, readable by
+colour-blind readers and in greyscale; yellow = strong vibration); unknown cells are drawn light
+grey with a hatch so that "no data" never looks like "smooth".
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from .io.atomic import atomic_path
+
+UNKNOWN_COLOR = "#d9d9d9"
+CMAP = "viridis"
+LAYER_LABELS = {
+    "v_pc": "V_pc (predicted, normalised)",
+    "v_pc_raw": "V_pc_hat: plane RMSE [m]",
+    "v_imu": "V_imu (observed, normalised)",
+    "v_imu_raw": "V_imu_hat [1/s]",
+    "v_corrected": "V_corrected = alpha V_pc + beta",
+    "n_points": "points per cell",
+    "slope_deg": "slope [deg]",
+    "inlier_ratio": "RANSAC inlier ratio",
+    "z": "height [m]",
+}
+UNIT_LAYERS = {"v_pc", "v_imu", "v_corrected", "inlier_ratio", "observed", "filled"}
+
+
+def _mpl():
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def save_figure(fig, path) -> Path:
+    """Save a figure atomically (PNG by the path's suffix) and close it."""
+    plt = _mpl()
+    p = Path(path)
+    with atomic_path(p) as tmp:
+        fig.savefig(tmp, dpi=130, bbox_inches="tight", format=p.suffix.lstrip(".") or "png")
+    plt.close(fig)
+    return p
+
+
+def draw_layer(ax, costmap, layer: str = "v_pc", vmin=None, vmax=None, cmap: str = CMAP, path_xy=None,
+               observed: bool = True, colorbar: bool = True):
+    """Draw one layer of a cost map on ``ax`` (unknown hatched grey); returns the image."""
+    plt = _mpl()
+    a = costmap[layer]
+    g = costmap.geometry
+    if vmin is None and vmax is None and layer in UNIT_LAYERS:
+        vmin, vmax = 0.0, 1.0
+    ax.set_facecolor(UNKNOWN_COLOR)
+    ax.add_patch(plt.Rectangle((g.extent[0], g.extent[2]), g.extent[1] - g.extent[0], g.extent[3] - g.extent[2],
+                               facecolor=UNKNOWN_COLOR, edgecolor="none", hatch="///", zorder=0, alpha=0.6))
+    im = ax.imshow(np.ma.masked_invalid(a), origin="lower", extent=g.extent, cmap=cmap, vmin=vmin, vmax=vmax,
+                   interpolation="nearest", zorder=1)
+    if observed and "observed" in costmap and layer != "observed":
+        obs = costmap["observed"] > 0
+        if obs.any():
+            xc, yc = g.centers()
+            ax.scatter(xc[obs], yc[obs], s=4, c="white", marker="s", linewidths=0, alpha=0.7, zorder=2,
+                       label="observed cells")
+    if path_xy is not None and len(path_xy):
+        pxy = np.asarray(path_xy)
+        ax.plot(pxy[:, 0], pxy[:, 1], "-", color="crimson", lw=1.2, zorder=3, label="driven path")
+    ax.set_aspect("equal")
+    ax.set_xlabel(f"x [m] ({g.frame})")
+    ax.set_ylabel(f"y [m] ({g.frame})")
+    if colorbar:
+        cb = plt.colorbar(im, ax=ax, fraction=0.046, pad=0.04)
+        cb.set_label(LAYER_LABELS.get(layer, layer))
+    return im
+
+
+def plot_costmap(costmap, layer: str = "v_pc", path=None, title: str | None = None, path_xy=None, **kw):
+    """A top-down figure of one layer with a colour bar and an 'unknown' legend entry; saved to
+    ``path`` if given (returns the path), else returned as a Figure."""
+    plt = _mpl()
+    from matplotlib.patches import Patch
+
+    g = costmap.geometry
+    w = max(4.0, min(12.0, 2.0 + g.nx / max(g.ny, 1) * 5.0))
+    fig, ax = plt.subplots(figsize=(w, 5.2))
+    draw_layer(ax, costmap, layer, path_xy=path_xy, **kw)
+    s = costmap.summary(layer)
+    ax.set_title(title or f"{layer}: {s['known']} of {s['cells']} cells known")
+    handles = [Patch(facecolor=UNKNOWN_COLOR, hatch="///", edgecolor="grey", label="unknown")]
+    h2, _ = ax.get_legend_handles_labels()
+    ax.legend(handles=handles + h2, loc="upper right", fontsize=8, framealpha=0.8)
+    if path is None:
+        return fig
+    return save_figure(fig, path)

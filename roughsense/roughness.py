@@ -1,0 +1,253 @@
+"""Per-cell plane fit and the point-cloud vibration proxy (paper Eq. 1).
+
+For each cell: keep the points at most ``height_cut`` above the rover (whole-map mode: above the
+cell's lowest point), fit a plane by RANSAC (``iterations`` 3-point hypotheses, inliers within
+``inlier_threshold``), refit it by least squares on its inliers, and take the RMSE of the
+point-to-plane residuals of *all* the cell's points: ``V_pc_hat = sqrt(sum r_i^2 / N)``. The RMSE is
+slope-independent (residuals are orthogonal to the fitted plane). ``V_pc = clip(V_pc_hat / pc_max,
+0, 1)``. Cells with fewer than ``min_points`` are unknown (NaN) or, if ``fill_from_coarse``, take
+the value of the ``coarse_factor``-times coarser cell they lie in and are flagged ``filled``.
+
+Two engines behind one function (``ENGINES``):
+
+- ``"open3d"`` — the reference: Open3D ``PointCloud.segment_plane`` per cell, then the same refit
+  and RMSE. Open3D stops adaptively (its ``probability``) and is seeded through
+  ``open3d.utility.random.seed``; with several OpenMP threads its hypotheses may differ between
+  runs (set ``OMP_NUM_THREADS=1`` for repeatable reference numbers).
+- ``"batched"`` — ours: one compiled pass over all cells, all ``iterations`` hypotheses, each
+  scored on a fixed subset of at most ``score_points`` points, with a random generator seeded per
+  cell from ``(seed, kx, ky)``: bit-identical whatever the order or grouping of the cells.
+
+Where we differ from the original C++ node on purpose: residuals are ``n.p - d`` for the plane
+``n.p = d`` (the node added D), the inlier threshold is a real distance in metres (the node's was
+an integer 1 m), and the proxy is the RMSE of the residuals (the node used the std of absolute
+distances).
+"""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import _kernels as K
+from .cells import CellCloud
+from .config import Config
+from .errors import PointCloudError
+from .grid import GridGeometry
+
+STATUS = {"ok": K.OK, "empty": K.EMPTY, "sparse": K.SPARSE, "degenerate": K.DEGENERATE}
+
+
+@dataclass
+class CellFits:
+    """Raw per-cell fit results (flat arrays, one entry per cell)."""
+
+    rmse: np.ndarray
+    n_points: np.ndarray
+    inlier_ratio: np.ndarray
+    normal: np.ndarray
+    z: np.ndarray
+    status: np.ndarray
+
+
+@dataclass
+class RoughnessResult:
+    """Per-cell roughness over a grid; every array is shaped ``geometry.shape`` (normal: (..., 3))."""
+
+    geometry: GridGeometry
+    rmse: np.ndarray           # V_pc_hat [m]
+    v_pc: np.ndarray           # normalised [0, 1]
+    n_points: np.ndarray       # points used (after the height cut)
+    inlier_ratio: np.ndarray   # fraction of the cell's points within the inlier threshold
+    normal: np.ndarray         # unit plane normal, nz >= 0
+    slope_deg: np.ndarray      # angle of the plane to the horizontal [deg]
+    z: np.ndarray              # plane height at the cell centre [m]
+    status: np.ndarray         # 0 ok, 1 empty, 2 sparse, 3 degenerate (see STATUS)
+    filled: np.ndarray         # True where the value comes from the coarser cell
+    stats: dict = field(default_factory=dict)
+
+    @property
+    def known(self) -> np.ndarray:
+        return np.isfinite(self.v_pc)
+
+    def layers(self) -> dict[str, np.ndarray]:
+        """The cost-map layers of this result (float32, NaN = unknown)."""
+        f = np.float32
+        return {
+            "v_pc": self.v_pc.astype(f), "v_pc_raw": self.rmse.astype(f), "n_points": self.n_points.astype(f),
+            "inlier_ratio": self.inlier_ratio.astype(f), "slope_deg": self.slope_deg.astype(f),
+            "normal_x": self.normal[..., 0].astype(f), "normal_y": self.normal[..., 1].astype(f),
+            "normal_z": self.normal[..., 2].astype(f), "z": self.z.astype(f), "status": self.status.astype(f),
+            "filled": self.filled.astype(f),
+        }
+
+    def to_costmap(self, meta: dict | None = None):
+        from .costmap import CostMap
+
+        return CostMap(self.geometry, self.layers(), meta=dict(meta or {}, **self.stats))
+
+
+# ---------------------------------------------------------------------------------------------
+def fit_batched(cloud: CellCloud, ranges, zref: np.ndarray, cell_min_mode: bool, cfg: Config) -> CellFits:
+    rstart, rbeg, rend, kx, ky = ranges
+    rc, g = cfg.roughness, cfg.grid
+    out = K.fit_cells(cloud.points, rstart, rbeg, rend, kx, ky, zref, cell_min_mode, g.height_cut, rc.seed,
+                      rc.iterations, rc.inlier_threshold, rc.score_points, g.min_points, rc.refine,
+                      cloud.resolution)
+    return CellFits(*out)
+
+
+def fit_open3d(cloud: CellCloud, ranges, zref: np.ndarray, cell_min_mode: bool, cfg: Config) -> CellFits:
+    import open3d as o3d
+
+    rstart, rbeg, rend, kx, ky = ranges
+    rc, g = cfg.roughness, cfg.grid
+    C = rstart.shape[0] - 1
+    fits = CellFits(np.full(C, np.nan), np.zeros(C, np.int64), np.full(C, np.nan), np.full((C, 3), np.nan),
+                    np.full(C, np.nan), np.zeros(C, np.int8))
+    sizes = np.add.reduceat(rend - rbeg, rstart[:-1]) if C else np.zeros(0, np.int64)
+    buf = np.empty((max(int(sizes.max()) if C else 1, 1), 3))
+    o3d.utility.random.seed(rc.seed)
+    res = cloud.resolution
+    for c in range(C):
+        n = K.gather_select(cloud.points, rstart, rbeg, rend, c, zref[c], cell_min_mode, g.height_cut, buf)
+        fits.n_points[c] = n
+        if n == 0:
+            fits.status[c] = K.EMPTY
+            continue
+        if n < g.min_points:
+            fits.status[c] = K.SPARSE
+            continue
+        mx, my, mz, collinear = K.center_and_check(buf, n)
+        if collinear:
+            fits.status[c] = K.DEGENERATE
+            continue
+        pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(buf[:n]))
+        try:
+            model, _ = pcd.segment_plane(rc.inlier_threshold, 3, rc.iterations)
+        except RuntimeError:
+            fits.status[c] = K.DEGENERATE
+            continue
+        a, b, cc, d = (float(v) for v in model)
+        nn = np.sqrt(a * a + b * b + cc * cc)
+        if not nn > 0:
+            fits.status[c] = K.DEGENERATE
+            continue
+        e, ir, nx, ny, nz, px, py, pz = K.finish_plane(buf, n, a / nn, b / nn, cc / nn, -d / nn,
+                                                       rc.inlier_threshold, rc.refine)
+        fits.rmse[c], fits.inlier_ratio[c] = e, ir
+        fits.normal[c] = (nx, ny, nz)
+        qx, qy = (kx[c] + 0.5) * res - mx, (ky[c] + 0.5) * res - my
+        fits.z[c] = mz + pz - ((nx * (qx - px) + ny * (qy - py)) / nz if nz > 0.05 else 0.0)
+    return fits
+
+
+Engine = Callable[[CellCloud, tuple, np.ndarray, bool, Config], CellFits]
+ENGINES: dict[str, Engine] = {"batched": fit_batched, "open3d": fit_open3d}
+
+
+def _engine(name: str) -> Engine:
+    try:
+        return ENGINES[name]
+    except KeyError:
+        raise PointCloudError(f"unknown roughness engine {name!r}: expected one of {', '.join(ENGINES)}") from None
+
+
+# ---------------------------------------------------------------------------------------------
+def compute_roughness(cloud: CellCloud | np.ndarray, cfg: Config | None = None, pose: tuple | None = None,
+                      geometry: GridGeometry | None = None, engine: str | None = None,
+                      progress: bool | None = False) -> RoughnessResult:
+    """V_pc per cell of the whole map (default), of the window around ``pose = (x, y, z)``, or of
+    an explicit ``geometry``. ``cloud`` is a :class:`CellCloud` or an (n, 3) array [m].
+    ``progress``: show a bar over the cells (None: when stderr is a terminal) on large grids."""
+    cfg = cfg or Config()
+    g = cfg.grid
+    if not isinstance(cloud, CellCloud):
+        cloud = CellCloud(np.asarray(cloud, dtype=np.float64), g.resolution, g.frame)
+    if len(cloud) == 0:
+        raise PointCloudError("the point cloud is empty: no cell can be computed")
+    cell_min_mode = pose is None
+    if geometry is None:
+        geometry = (GridGeometry.window_around(pose[0], pose[1], g.resolution, g.window, g.frame)
+                    if pose is not None else cloud.geometry)
+    fit = _engine(engine or cfg.roughness.engine)
+    zr = float(pose[2]) if pose is not None else 0.0
+    fits = _fit_chunked(fit, cloud, cloud.ranges(geometry), zr, cell_min_mode, cfg, progress)
+    if not np.any(fits.n_points):
+        where = f"the {g.window} m window around ({pose[0]:.2f}, {pose[1]:.2f})" if pose is not None else "the grid"
+        raise PointCloudError(f"no point of the cloud ({len(cloud)} points) falls in {where}"
+                              + (f" at most {g.height_cut} m above z = {zr:.2f}" if pose is not None else ""))
+    filled = np.zeros(geometry.size, bool)
+    if g.fill_from_coarse:
+        filled = _fill_from_coarse(cloud, geometry, fits, fit, zr, cell_min_mode, cfg)
+    return _result(geometry, fits, filled, cfg)
+
+
+def _fit_chunked(fit, cloud, ranges, zr, cell_min_mode, cfg, progress, chunk_cells: int = 20000) -> CellFits:
+    """Fit in chunks of cells with a progress bar (results do not depend on the chunking)."""
+    from .progress import bar, enabled
+
+    rstart, rbeg, rend, kx, ky = ranges
+    C = rstart.shape[0] - 1
+    if C <= chunk_cells or not enabled(progress) and fit is fit_batched:
+        return fit(cloud, ranges, np.full(C, zr), cell_min_mode, cfg)
+    parts = []
+    with bar(total=len(cloud), desc="plane fits", unit="pt", show=progress, unit_scale=True) as pb:
+        for a in range(0, C, chunk_cells):
+            b = min(C, a + chunk_cells)
+            r0, r1 = rstart[a], rstart[b]
+            sub = (rstart[a:b + 1] - r0, rbeg[r0:r1], rend[r0:r1], kx[a:b], ky[a:b])
+            parts.append(fit(cloud, sub, np.full(b - a, zr), cell_min_mode, cfg))
+            pb.update(int((rend[r0:r1] - rbeg[r0:r1]).sum()))
+    return CellFits(*(np.concatenate([getattr(p, f) for p in parts]) for f in
+                      ("rmse", "n_points", "inlier_ratio", "normal", "z", "status")))
+
+
+def _fill_from_coarse(cloud, geometry, fits, fit, zr, cell_min_mode, cfg) -> np.ndarray:
+    g = cfg.grid
+    f = g.coarse_factor
+    need = (fits.status == K.EMPTY) | (fits.status == K.SPARSE)
+    filled = np.zeros(geometry.size, bool)
+    if not need.any():
+        return filled
+    kx, ky = (a.ravel() for a in geometry.keys())
+    ckx, cky = np.floor_divide(kx[need], f), np.floor_divide(ky[need], f)
+    coarse = GridGeometry.from_keys(int(ckx.min()), int(cky.min()), int(ckx.max()), int(cky.max()),
+                                    g.resolution * f, g.frame)
+    # only the coarse cells that some sparse fine cell needs
+    lin = (cky - coarse.index0[1]) * coarse.nx + (ckx - coarse.index0[0])
+    uniq, inv = np.unique(lin, return_inverse=True)
+    rstart, rbeg, rend, gkx, gky = cloud.ranges(coarse, factor=f)
+    per = f * f
+    sel_r = (uniq[:, None] * per + np.arange(per)[None, :]).ravel()
+    ranges = (np.arange(0, uniq.size * per + 1, per, dtype=np.int64), rbeg[sel_r], rend[sel_r], gkx[uniq], gky[uniq])
+    cfits = fit(cloud, ranges, np.full(uniq.size, zr), cell_min_mode, cfg)
+    ok = cfits.status[inv] == K.OK
+    idx = np.flatnonzero(need)[ok]
+    src = inv[ok]
+    fits.rmse[idx] = cfits.rmse[src]
+    fits.inlier_ratio[idx] = cfits.inlier_ratio[src]
+    fits.normal[idx] = cfits.normal[src]
+    fits.z[idx] = cfits.z[src]
+    filled[idx] = True
+    return filled
+
+
+def _result(geometry: GridGeometry, fits: CellFits, filled: np.ndarray, cfg: Config) -> RoughnessResult:
+    shp = geometry.shape
+    rmse = fits.rmse.reshape(shp)
+    v_pc = np.clip(rmse / cfg.roughness.pc_max, 0.0, 1.0)
+    normal = fits.normal.reshape(shp + (3,))
+    slope = np.degrees(np.arccos(np.clip(np.abs(normal[..., 2]), 0.0, 1.0)))
+    st = fits.status
+    stats = {"cells": int(st.size), "known": int(np.isfinite(fits.rmse).sum()), "ok": int((st == K.OK).sum()),
+             "filled": int(filled.sum()), "empty": int((st == K.EMPTY).sum()), "sparse": int((st == K.SPARSE).sum()),
+             "degenerate": int((st == K.DEGENERATE).sum())}
+    if stats["degenerate"]:
+        warnings.warn(f"{stats['degenerate']} cell(s) are degenerate (their points do not span a plane, e.g. "
+                      f"collinear): left unknown", stacklevel=3)
+    return RoughnessResult(geometry, rmse, v_pc, fits.n_points.reshape(shp), fits.inlier_ratio.reshape(shp),
+                           normal, slope, fits.z.reshape(shp), st.reshape(shp), filled.reshape(shp), stats)
