@@ -9,10 +9,12 @@ recording come from the terrain and are kept.
 * Spectrum: Welch's method (Hann window, segments of ``imu.spectrum_segment`` seconds, 50 %
   overlap, mean removed so gravity does not leak), the PSDs of x, y, z summed (the trace of the
   spectral matrix: a line on any axis shows).
-* Peaks: ``scipy.signal.find_peaks`` on the PSD in dB with a prominence of at least
-  ``imu.spectrum_prominence`` dB, above ``imu.spectrum_fmin`` Hz; each peak's frequency is refined
-  by a parabola through the three dB values around it; its width is measured at half its
-  prominence (in dB).
+* Peaks: ``scipy.signal.find_peaks`` on the PSD in dB, above ``imu.spectrum_fmin`` Hz, with a
+  prominence (against the spectrum within 5 Hz either side) of at least ``imu.spectrum_prominence``
+  dB in the stationary spectrum and half that in the moving one (the terrain's broadband raises the
+  floor under the rover's lines there; the clean stationary spectrum is the one that decides);
+  each peak's frequency is refined by a parabola through the three dB values around it; its width
+  is measured at half its prominence (in dB).
 * Shared: a stationary peak and a moving peak closer than ``imu.spectrum_tolerance`` Hz.
 * Band: centred between the two peak frequencies; wide enough to cover both peaks' widths and
   their distance, at least ``imu.spectrum_min_width`` Hz (the paper's 5 Hz); kept inside
@@ -26,6 +28,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .errors import ImuDataError
+
+PROMINENCE_WINDOW = 5.0  # Hz: a peak's prominence is measured against the spectrum within this distance
+MOVING_PROMINENCE_FACTOR = 0.5  # the moving spectrum's terrain broadband raises the floor under the rover's lines
 
 
 @dataclass(frozen=True)
@@ -100,13 +105,16 @@ def welch_spectrum(acc, sample_rate: float, segment: float = 2.0, name: str = "r
                     duration=n / float(sample_rate))
 
 
-def find_spectral_peaks(spec: Spectrum, prominence_db: float = 10.0, fmin: float = 2.0) -> list[Peak]:
-    """Lines of a spectrum standing at least ``prominence_db`` above their surroundings, above ``fmin`` Hz."""
+def find_spectral_peaks(spec: Spectrum, prominence_db: float = 10.0, fmin: float = 2.0,
+                        surroundings: float = PROMINENCE_WINDOW) -> list[Peak]:
+    """Lines of a spectrum standing at least ``prominence_db`` above their surroundings (within
+    ``surroundings`` Hz on either side), above ``fmin`` Hz."""
     from scipy import signal
 
     db = spec.db
     df = float(spec.f[1] - spec.f[0]) if spec.f.size > 1 else 1.0
-    idx, props = signal.find_peaks(db, prominence=prominence_db, width=0, rel_height=0.5)
+    wlen = 2 * max(int(round(surroundings / df)), 2) + 1
+    idx, props = signal.find_peaks(db, prominence=prominence_db, width=0, rel_height=0.5, wlen=wlen)
     peaks = []
     for i, prom, w in zip(idx, props["prominences"], props["widths"]):
         if spec.f[i] < fmin:
@@ -175,7 +183,7 @@ def find_resonances(stationary_acc, moving_acc, imu_cfg) -> ResonanceResult:
     s = welch_spectrum(stationary_acc, fs, imu_cfg.spectrum_segment, "stationary recording")
     m = welch_spectrum(moving_acc, fs, imu_cfg.spectrum_segment, "moving recording")
     ps = find_spectral_peaks(s, imu_cfg.spectrum_prominence, imu_cfg.spectrum_fmin)
-    pm = find_spectral_peaks(m, imu_cfg.spectrum_prominence, imu_cfg.spectrum_fmin)
+    pm = find_spectral_peaks(m, MOVING_PROMINENCE_FACTOR * imu_cfg.spectrum_prominence, imu_cfg.spectrum_fmin)
     shared = [SharedPeak(a, b, band_for(a, b, imu_cfg.spectrum_min_width, fs))
               for a, b in match_peaks(ps, pm, imu_cfg.spectrum_tolerance)]
     bands = merge_bands([sp.band for sp in shared], fs)
