@@ -17,6 +17,7 @@ import numpy as np
 from .cells import CellCloud
 from .config import Config
 from .costmap import CostMap
+from .errors import PointCloudError
 from .roughness import RoughnessResult, compute_roughness
 
 
@@ -59,6 +60,11 @@ def map_cloud(source: str | os.PathLike | np.ndarray, cfg: Config | None = None,
         pts, dropped, name = cf.points, cf.n_dropped, str(cf.path)
     cloud = CellCloud(pts, cfg.grid.resolution, cfg.grid.frame)
     rough = compute_roughness(cloud, cfg, pose=pose, engine=engine, progress=progress)
+    st = rough.stats
+    if st["known"] == 0:
+        raise PointCloudError(
+            f"{name}: no cell could be fitted ({st['cells']} cells: {st['sparse']} with fewer than "
+            f"{cfg.grid.min_points} points, {st['degenerate']} degenerate (collinear points), {st['empty']} empty)")
     meta = {"source": name, "mode": "window" if pose is not None else "whole",
             "pose": list(map(float, pose)) if pose is not None else None,
             "engine": engine or cfg.roughness.engine, "pc_max": cfg.roughness.pc_max}
