@@ -128,8 +128,10 @@ class ImuConfig:
     max_gap: float = setting(0.1, "s", "a step between stamps longer than this is a gap (filter state is reset)", positive)
     gravity: str = setting(
         "keep", "-", "'keep': norm of the filtered acceleration as measured, gravity included (the paper's input; "
-        "the constant |g| is removed by the window std and the norm is tilt-independent); 'highpass': also remove "
-        "gravity and slow tilt per axis with a causal Butterworth high-pass at highpass_hz before the norm",
+        "the window std removes the constant |g| only while the speed is constant, as with the paper's constant "
+        "speed commands: a varying speed makes |g|/v vary and the score measure speed changes); 'highpass': remove "
+        "gravity and slow tilt per axis with a causal Butterworth high-pass at highpass_hz before the norm "
+        "(use it when the speed varies, e.g. wheel odometry)",
         choices=("keep", "highpass"))
     highpass_hz: float = setting(0.5, "Hz", "corner of the per-axis high-pass used when gravity = 'highpass'", positive)
     highpass_order: int = setting(2, "-", "Butterworth order of that high-pass", int_at_least(1))

@@ -18,6 +18,8 @@ import warnings
 COMMANDS: dict[str, str] = {
     "map": "roughsense.cli.map_cmd",
     "config": "roughsense.cli.config_cmd",
+    "imu": "roughsense.cli.imu_cmd",
+    "spectrum": "roughsense.cli.spectrum_cmd",
 }
 
 
