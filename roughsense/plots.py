@@ -97,3 +97,66 @@ def plot_costmap(costmap, layer: str = "v_pc", path=None, title: str | None = No
     if path is None:
         return fig
     return save_figure(fig, path)
+
+
+def plot_run_maps(costmap, path_xy=None, path=None, partial: bool = False):
+    """Three panels: V_pc (prediction), V_imu (observed cells), V_corrected, with the driven path."""
+    plt = _mpl()
+    layers = [n for n in ("v_pc", "v_imu", "v_corrected") if n in costmap]
+    g = costmap.geometry
+    known = np.isfinite(costmap["v_pc"]) if "v_pc" in costmap else np.ones(g.shape, bool)
+    view = costmap
+    if known.any():  # crop to the known area (+ a margin) so that the maps are readable
+        rr, cc = np.nonzero(known)
+        m = 2
+        from .grid import GridGeometry
+
+        sub = GridGeometry(g.resolution, (g.index0[0] + max(cc.min() - m, 0), g.index0[1] + max(rr.min() - m, 0)),
+                           (min(rr.max() + m, g.ny - 1) - max(rr.min() - m, 0) + 1,
+                            min(cc.max() + m, g.nx - 1) - max(cc.min() - m, 0) + 1), g.frame)
+        view = costmap.crop(sub)
+    aspect = view.geometry.nx / max(view.geometry.ny, 1)
+    horizontal = aspect < 1.6
+    n = len(layers)
+    if horizontal:
+        fig, axes = plt.subplots(1, n, figsize=(min(5.0 * n, 16), 5.2 / max(min(aspect, 1.6), 0.5) * 0.9))
+    else:
+        fig, axes = plt.subplots(n, 1, figsize=(min(12, 3 + 2.2 * aspect), 2.0 + 2.6 * n / max(aspect / 2.5, 1)))
+    axes = np.atleast_1d(axes)
+    for ax, name in zip(axes, layers):
+        draw_layer(ax, view, name, path_xy=path_xy, observed=(name != "v_imu"))
+        s = view.summary(name)
+        ax.set_title(f"{LAYER_LABELS.get(name, name)}\n{s['known']} cells", fontsize=9)
+    if partial:
+        fig.suptitle("PARTIAL RUN (stopped early)", color="crimson")
+    fig.tight_layout()
+    if path is None:
+        return fig
+    return save_figure(fig, path)
+
+
+def plot_rls(updates, path=None):
+    """alpha, beta and the (V_pc, V_imu) of each observed cell over time."""
+    plt = _mpl()
+    df = updates
+    t = df["t"] - df["t"].iloc[0]
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(9, 5.5), sharex=True)
+    a1.plot(t, df["alpha"], label="alpha")
+    a1.plot(t, df["beta"], label="beta")
+    a1.set_ylabel("RLS parameters")
+    a1.legend(loc="best", fontsize=8)
+    a1.grid(alpha=0.3)
+    obs = df["v_imu"].notna()
+    a2.plot(t[obs], df["v_imu"][obs], ".", ms=4, label="V_imu (observed)")
+    a2.plot(t[obs], df["v_pc"][obs], ".", ms=4, label="V_pc (predicted before)")
+    if "v_corrected_prior" in df:
+        a2.plot(t[obs], df["v_corrected_prior"][obs], ".", ms=4, label="V_corrected (predicted before)")
+    a2.set_xlabel("time since first update [s]")
+    a2.set_ylabel("score of the cell left")
+    a2.set_ylim(-0.02, 1.02)
+    a2.legend(loc="best", fontsize=8)
+    a2.grid(alpha=0.3)
+    fig.tight_layout()
+    if path is None:
+        return fig
+    return save_figure(fig, path)

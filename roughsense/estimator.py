@@ -1,0 +1,310 @@
+"""The online core (what the original ROS 2 node did), without ROS and without I/O.
+
+Feed time-ordered records (:mod:`roughsense.records`) to :meth:`Estimator.feed`. Each time a pose
+puts the rover in a new grid cell (past a small hysteresis, so that a rover standing on a border
+does not flip between two cells), one update runs:
+
+1. **observation** — V_imu of the cell just left, from the IMU samples taken while in it
+   (:func:`roughsense.vibration.observe_cell`: only complete windows taken while moving, at least
+   ``estimator.min_samples`` of them);
+2. **correction** — RLS update with that cell's V_pc and V_imu, then
+   ``V_corrected = alpha V_pc + beta`` over every known cell of the global map;
+3. **prediction** — V_pc of the window around the new pose (:class:`LocalPredictor`);
+4. **map update** — the window is merged into the global map.
+
+(The order is the paper's: the new parameters correct the new prediction.) Every update is logged
+(:class:`UpdateRecord`): time, cell, V_pc, V_imu, alpha, beta, P, the predictions of the cells
+around the rover (for the evaluation of error against distance) and the time of each block in
+microseconds.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .config import Config
+from .costmap import CostMap
+from .grid import GridGeometry, cell_keys
+from .predictor import LocalPredictor
+from .records import CloudMap, ImuBatch, ImuSample, Pose, Speed
+from .rls import Rls
+from .vibration import ImuScorer, observe_cell
+
+GLOBAL_LAYERS = ("v_pc", "v_pc_raw", "v_imu", "v_imu_raw", "v_corrected", "observed", "n_points", "z",
+                 "slope_deg", "inlier_ratio", "filled", "n_samples")
+BLOCKS = ("prediction", "observation", "correction", "map_update")
+
+
+@dataclass
+class UpdateRecord:
+    """One update of the estimator (one row of the update log)."""
+
+    index: int
+    t: float
+    x: float
+    y: float
+    z: float
+    kx: int                 # cell just entered
+    ky: int
+    left_kx: int | None     # cell just left (observed), None at the first update
+    left_ky: int | None
+    v_pc: float             # V_pc of the cell left, as predicted before it was observed
+    v_corrected_prior: float  # its corrected prediction before the RLS update
+    v_imu: float            # its observation (normalised), NaN if not observed
+    v_imu_raw: float
+    n_samples: int
+    rls_reason: str
+    alpha: float
+    beta: float
+    p00: float
+    p01: float
+    p11: float
+    timing_us: dict = field(default_factory=dict)
+    # predictions made at this update for the cells around the rover (after the correction)
+    pred_kx: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
+    pred_ky: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
+    pred_v_pc: np.ndarray = field(default_factory=lambda: np.zeros(0, np.float32))
+    pred_v_corrected: np.ndarray = field(default_factory=lambda: np.zeros(0, np.float32))
+
+    def row(self) -> dict:
+        d = {k: getattr(self, k) for k in ("index", "t", "x", "y", "z", "kx", "ky", "left_kx", "left_ky", "v_pc",
+                                           "v_corrected_prior", "v_imu", "v_imu_raw", "n_samples", "rls_reason",
+                                           "alpha", "beta", "p00", "p01", "p11")}
+        for b in BLOCKS:
+            d[f"{b}_us"] = self.timing_us.get(b, float("nan"))
+        return d
+
+
+class Estimator:
+    """Online vibration cost map: feed records in time order, read ``costmap`` and ``updates``."""
+
+    def __init__(self, cfg: Config | None = None, engine: str | None = None):
+        self.cfg = cfg or Config()
+        self.predictor = LocalPredictor(self.cfg, engine)
+        self.scorer = ImuScorer(self.cfg.imu)
+        self.rls = Rls(self.cfg.rls)
+        g = self.cfg.grid
+        self.costmap = CostMap.empty(GridGeometry(g.resolution, (0, 0), (0, 0), g.frame), GLOBAL_LAYERS)
+        self.updates: list[UpdateRecord] = []
+        self.trajectory: list[tuple[float, float, float, float]] = []
+        self.problems: list[str] = []
+        self.speed = 0.0
+        self.pose: Pose | None = None
+        self._cell: tuple[int, int] | None = None
+        self._buf_v: list[np.ndarray] = []
+        self._buf_s: list[np.ndarray] = []
+        self._last_imu_t = -math.inf
+        self._pending_prediction = False
+        self.counts = {"imu": 0, "pose": 0, "speed": 0, "cloud": 0, "imu_dropped": 0}
+
+    # -- feeding ---------------------------------------------------------------------------
+    def feed(self, rec) -> UpdateRecord | None:
+        """Consume one record; returns the update it triggered, if any."""
+        if isinstance(rec, ImuBatch):
+            self._imu(rec.t, rec.acc)
+        elif isinstance(rec, ImuSample):
+            self._imu(np.array([rec.t]), np.array([[rec.ax, rec.ay, rec.az]]))
+        elif isinstance(rec, Pose):
+            return self._pose(rec)
+        elif isinstance(rec, Speed):
+            self.counts["speed"] += 1
+            if math.isfinite(rec.v):
+                self.speed = abs(float(rec.v))
+        elif isinstance(rec, CloudMap):
+            self.counts["cloud"] += 1
+            self.predictor.set_map(rec.points)
+            self._pending_prediction = True
+            if self.pose is not None and not self.updates:
+                return self._update(self.pose, first=True)
+        return None
+
+    def feed_all(self, records) -> list[UpdateRecord]:
+        out = []
+        for r in records:
+            u = self.feed(r)
+            if u is not None:
+                out.append(u)
+        return out
+
+    def _imu(self, t: np.ndarray, acc: np.ndarray) -> None:
+        keep = t > self._last_imu_t
+        if not keep.all():
+            self.counts["imu_dropped"] += int((~keep).sum())
+            self._problem(f"{int((~keep).sum())} IMU sample(s) at or before t = {self._last_imu_t:.3f} s dropped "
+                          "(out of order or duplicated)")
+            t, acc = t[keep], acc[keep]
+            if t.size == 0:
+                return
+        fin = np.isfinite(acc).all(axis=1)
+        if not fin.all():
+            self.counts["imu_dropped"] += int((~fin).sum())
+            self._problem(f"{int((~fin).sum())} IMU sample(s) with NaN/inf acceleration dropped")
+            t, acc = t[fin], acc[fin]
+            if t.size == 0:
+                return
+        self.counts["imu"] += int(t.size)
+        self._last_imu_t = float(t[-1])
+        s = self.scorer.push(t, acc, self.speed)
+        if self._cell is not None:
+            self._buf_v.append(s.v_imu_raw)
+            self._buf_s.append(s.speed)
+
+    def _problem(self, msg: str) -> None:
+        if len(self.problems) < 1000:
+            self.problems.append(msg)
+
+    def _pose(self, pose: Pose) -> UpdateRecord | None:
+        self.counts["pose"] += 1
+        if not all(math.isfinite(v) for v in (pose.x, pose.y, pose.z)):
+            self._problem(f"pose at t = {pose.t:.3f} s is not finite: ignored")
+            return None
+        self.pose = pose
+        self.trajectory.append((pose.t, pose.x, pose.y, pose.z))
+        res = self.cfg.grid.resolution
+        kx, ky = (int(a[0]) for a in cell_keys(np.array([pose.x]), np.array([pose.y]), res))
+        if self._cell is None:
+            if self.predictor.cloud is None:
+                return None
+            return self._update(pose, first=True)
+        if (kx, ky) == self._cell:
+            return None
+        h = self.cfg.estimator.hysteresis
+        inside = min(pose.x - kx * res, (kx + 1) * res - pose.x, pose.y - ky * res, (ky + 1) * res - pose.y)
+        if inside < h:
+            return None
+        return self._update(pose)
+
+    # -- one update ------------------------------------------------------------------------
+    def _update(self, pose: Pose, first: bool = False) -> UpdateRecord:
+        cfg = self.cfg
+        res = cfg.grid.resolution
+        tm: dict[str, float] = {}
+        kx, ky = (int(a[0]) for a in cell_keys(np.array([pose.x]), np.array([pose.y]), res))
+        left = None if first else self._cell
+        cm = self.costmap
+        # 1. observation of the cell just left
+        t0 = time.perf_counter()
+        obs = None
+        if left is not None and self._buf_v:
+            v = np.concatenate(self._buf_v)
+            s = np.concatenate(self._buf_s)
+            obs = observe_cell(v, s, cfg.imu, cfg.estimator.min_samples, cfg.estimator.min_speed)
+        tm["observation"] = (time.perf_counter() - t0) * 1e6
+        v_pc_left = v_corr_prior = float("nan")
+        if left is not None:
+            v_pc_left = cm.value_at("v_pc", (left[0] + 0.5) * res, (left[1] + 0.5) * res)
+            v_corr_prior = cm.value_at("v_corrected", (left[0] + 0.5) * res, (left[1] + 0.5) * res)
+        # 2. correction
+        t0 = time.perf_counter()
+        reason = "none"
+        if obs is not None:
+            step = self.rls.update(v_pc_left, obs.value)
+            reason = step.reason
+        tm["correction"] = (time.perf_counter() - t0) * 1e6
+        # 3. prediction around the new pose
+        t0 = time.perf_counter()
+        local = self.predictor.predict(pose.x, pose.y, pose.z)
+        tm["prediction"] = (time.perf_counter() - t0) * 1e6
+        # 4. map update: merge the window, record the observation
+        t0 = time.perf_counter()
+        if local is not None:
+            lay = local.layers()
+            lm = CostMap(local.geometry, {k: lay[k] for k in ("v_pc", "v_pc_raw", "n_points", "z", "slope_deg",
+                                                              "inlier_ratio", "filled")})
+            cm = cm.merge(lm, margin_cells=4 * int(round(cfg.grid.window / res)))
+        if obs is not None:
+            cm = _set_cell(cm, left, {"v_imu": obs.value, "v_imu_raw": obs.value_raw, "observed": 1.0,
+                                      "n_samples": float(obs.n_samples)})
+        self.costmap = cm
+        tm["map_update"] = (time.perf_counter() - t0) * 1e6
+        # the correction applied to every known cell (timed with the correction block)
+        t0 = time.perf_counter()
+        cm.layers["v_corrected"] = self.rls.predict(cm.layers["v_pc"]).astype(np.float32, copy=False)
+        tm["correction"] += (time.perf_counter() - t0) * 1e6
+        rec = self._record(pose, kx, ky, left, v_pc_left, v_corr_prior, obs, reason, tm)
+        self._cell = (kx, ky)
+        self._buf_v, self._buf_s = [], []
+        self.updates.append(rec)
+        return rec
+
+    def _record(self, pose, kx, ky, left, v_pc_left, v_corr_prior, obs, reason, tm) -> UpdateRecord:
+        P = self.rls.P
+        r = self.cfg.estimator.log_radius
+        cm = self.costmap
+        g = cm.geometry
+        rows = slice(max(ky - r - g.index0[1], 0), max(min(ky + r + 1 - g.index0[1], g.ny), 0))
+        cols = slice(max(kx - r - g.index0[0], 0), max(min(kx + r + 1 - g.index0[0], g.nx), 0))
+        vp = cm.layers["v_pc"][rows, cols]
+        vc = cm.layers["v_corrected"][rows, cols]
+        known = np.isfinite(vp)
+        rr, cc = np.nonzero(known)
+        return UpdateRecord(
+            index=len(self.updates), t=pose.t, x=pose.x, y=pose.y, z=pose.z, kx=kx, ky=ky,
+            left_kx=None if left is None else left[0], left_ky=None if left is None else left[1],
+            v_pc=v_pc_left, v_corrected_prior=v_corr_prior,
+            v_imu=float("nan") if obs is None else obs.value, v_imu_raw=float("nan") if obs is None else obs.value_raw,
+            n_samples=0 if obs is None else obs.n_samples, rls_reason=reason, alpha=self.rls.alpha, beta=self.rls.beta,
+            p00=float(P[0, 0]), p01=float(P[0, 1]), p11=float(P[1, 1]), timing_us=tm,
+            pred_kx=(cc + cols.start + g.index0[0]).astype(np.int64), pred_ky=(rr + rows.start + g.index0[1]).astype(np.int64),
+            pred_v_pc=vp[known].copy(), pred_v_corrected=vc[known].copy())
+
+    # -- tables ----------------------------------------------------------------------------
+    def update_table(self):
+        import pandas as pd
+
+        return pd.DataFrame([u.row() for u in self.updates])
+
+    def prediction_table(self):
+        """One row per (update, cell around the rover): the predictions made at that update."""
+        import pandas as pd
+
+        if not self.updates:
+            return pd.DataFrame(columns=["update", "t", "kx", "ky", "v_pc", "v_corrected"])
+        n = [u.pred_kx.size for u in self.updates]
+        return pd.DataFrame({
+            "update": np.repeat([u.index for u in self.updates], n),
+            "t": np.repeat([u.t for u in self.updates], n),
+            "kx": np.concatenate([u.pred_kx for u in self.updates]),
+            "ky": np.concatenate([u.pred_ky for u in self.updates]),
+            "v_pc": np.concatenate([u.pred_v_pc for u in self.updates]),
+            "v_corrected": np.concatenate([u.pred_v_corrected for u in self.updates]),
+        })
+
+    def trajectory_table(self):
+        import pandas as pd
+
+        return pd.DataFrame(self.trajectory, columns=["t", "x", "y", "z"])
+
+    def timing_table(self):
+        """Per-block time per update [us]: mean, std, median, p95 (like the paper's Table I)."""
+        import pandas as pd
+
+        rows = []
+        upd = [u for u in self.updates if u.left_kx is not None]
+        for b in BLOCKS:
+            v = np.array([u.timing_us.get(b, np.nan) for u in upd], float)
+            v = v[np.isfinite(v)]
+            rows.append({"block": b, "n": int(v.size), "mean_us": float(v.mean()) if v.size else np.nan,
+                         "std_us": float(v.std()) if v.size else np.nan,
+                         "median_us": float(np.median(v)) if v.size else np.nan,
+                         "p95_us": float(np.percentile(v, 95)) if v.size else np.nan})
+        tot = sum(r["mean_us"] for r in rows if np.isfinite(r["mean_us"]))
+        rows.append({"block": "total", "n": len(upd), "mean_us": tot, "std_us": np.nan, "median_us": np.nan,
+                     "p95_us": np.nan})
+        return pd.DataFrame(rows)
+
+
+def _set_cell(cm: CostMap, key, values: dict) -> CostMap:
+    g = cm.geometry
+    r, c = key[1] - g.index0[1], key[0] - g.index0[0]
+    if not (0 <= r < g.ny and 0 <= c < g.nx):
+        cm = cm.expanded(g.union(GridGeometry(g.resolution, key, (1, 1), g.frame)))
+        g = cm.geometry
+        r, c = key[1] - g.index0[1], key[0] - g.index0[0]
+    for k, v in values.items():
+        cm.layers[k][r, c] = v
+    return cm
