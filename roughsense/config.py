@@ -203,6 +203,16 @@ class BagConfig:
     cmd_vel_topic: str = setting("/cmd_vel", "-", "geometry_msgs/Twist (or TwistStamped) topic")
     map_frame: str = setting("map", "-", "fixed frame of the map and the poses")
     base_frame: str = setting("base_footprint", "-", "rover body frame")
+    tf_static_topic: str = setting("/tf_static", "-", "tf2_msgs/TFMessage topic of static transforms (optional)")
+    stamp_source: str = setting(
+        "header", "-", "time of a record: 'header' (message stamp; bag time if the stamp is zero or the message "
+        "has no header) or 'bag' (receive time of every message)", choices=("header", "bag"))
+    reorder_window: float = setting(
+        0.5, "s", "records are sorted by stamp within this window across topics; a record later than that is "
+        "dropped (a late cloud is re-stamped instead) and reported", non_negative)
+    max_time_jump: float = setting(1.0, "s", "a forward step between stamps of the IMU or pose stream longer than "
+                                   "this is reported as a time jump", positive)
+    max_pose_gap: float = setting(0.5, "s", "no pose for longer than this is reported as a pose gap", positive)
 
 
 @dataclass(frozen=True)

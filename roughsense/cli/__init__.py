@@ -18,6 +18,7 @@ import warnings
 COMMANDS: dict[str, str] = {
     "map": "roughsense.cli.map_cmd",
     "config": "roughsense.cli.config_cmd",
+    "info": "roughsense.cli.info_cmd",
     "imu": "roughsense.cli.imu_cmd",
     "spectrum": "roughsense.cli.spectrum_cmd",
 }
