@@ -28,7 +28,7 @@ imu:  # Proprioceptive observation V_imu from linear acceleration.
   imu_max: 5.0  # [1/s] V_imu_hat that maps to V_imu = 1 ((m/s^2)/(m/s))
   rate_tolerance: 0.1  # [-] a measured rate deviating from sample_rate by more than this fraction is rejected (the notch bands would land on the wrong frequencies; usually a wrong sample_rate or imu_csv.time_unit)
   max_gap: 0.1  # [s] a step between stamps longer than this is a gap (filter state is reset)
-  gravity: keep  # [-] 'keep': norm of the filtered acceleration as measured, gravity included (the paper's input; the constant |g| is removed by the window std and the norm is tilt-independent); 'highpass': also remove gravity and slow tilt per axis with a causal Butterworth high-pass at highpass_hz before the norm (one of: keep, highpass)
+  gravity: keep  # [-] 'keep': norm of the filtered acceleration as measured, gravity included (the paper's input; the window std removes the constant |g| only while the speed is constant, as with the paper's constant speed commands: a varying speed makes |g|/v vary and the score measure speed changes); 'highpass': remove gravity and slow tilt per axis with a causal Butterworth high-pass at highpass_hz before the norm (use it when the speed varies, e.g. wheel odometry) (one of: keep, highpass)
   highpass_hz: 0.5  # [Hz] corner of the per-axis high-pass used when gravity = 'highpass'
   highpass_order: 2  # [-] Butterworth order of that high-pass
   imu_max_percentile: 99.0  # [%] percentile of V_imu_hat (samples taken while moving) proposed as imu_max by the calibration helper
@@ -70,6 +70,11 @@ bag:  # Topics and frames read from a bag (the paper's defaults).
   cmd_vel_topic: /cmd_vel  # [-] geometry_msgs/Twist (or TwistStamped) topic
   map_frame: map  # [-] fixed frame of the map and the poses
   base_frame: base_footprint  # [-] rover body frame
+  tf_static_topic: /tf_static  # [-] tf2_msgs/TFMessage topic of static transforms (optional)
+  stamp_source: header  # [-] time of a record: 'header' (message stamp; bag time if the stamp is zero or the message has no header) or 'bag' (receive time of every message) (one of: header, bag)
+  reorder_window: 0.5  # [s] records are sorted by stamp within this window across topics; a record later than that is dropped (a late cloud is re-stamped instead) and reported
+  max_time_jump: 1.0  # [s] a forward step between stamps of the IMU or pose stream longer than this is reported as a time jump
+  max_pose_gap: 0.5  # [s] no pose for longer than this is reported as a pose gap
 
 estimator:  # When an update runs and what it observes.
   hysteresis: 0.05  # [m] the rover must be this far inside a new cell before it counts as entered
