@@ -206,7 +206,8 @@ def format_topics(topics: dict[str, TopicSummary]) -> str:
     if not topics:
         return "  (no topics)"
     w = max(len(t) for t in topics)
-    return "\n".join(f"  {name:<{w}}  {info.msgtype or '?'}  ({info.count} messages)"
+    wt = max(len(info.msgtype or "?") for info in topics.values())
+    return "\n".join(f"  {name:<{w}}  {info.msgtype or '?':<{wt}}  ({info.count} messages)"
                      for name, info in sorted(topics.items()))
 
 
