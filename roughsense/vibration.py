@@ -400,6 +400,17 @@ def window_std(x, k: int) -> np.ndarray:
 
 
 # --------------------------------------------------------------------------------------------
+@njit(cache=True, nogil=True)
+def _moving_sum(v, s, min_speed):
+    total = 0.0
+    n = 0
+    for i in range(v.shape[0]):
+        if math.isfinite(v[i]) and math.isfinite(s[i]) and abs(s[i]) >= min_speed:
+            total += v[i]
+            n += 1
+    return total, n
+
+
 def observe_cell(v_imu_raw: np.ndarray, speed: np.ndarray, imu_cfg, min_samples: int,
                  min_speed: float) -> CellObservation | None:
     """Observation of a cell from the samples taken while the rover was in it.
@@ -422,11 +433,10 @@ def observe_cell(v_imu_raw: np.ndarray, speed: np.ndarray, imu_cfg, min_samples:
         s = np.full(v.shape, float(s))
     if s.shape != v.shape:
         raise ImuDataError(f"observe_cell: v_imu_raw has {v.shape[0]} samples but speed has {s.shape[0]}")
-    used = np.isfinite(v) & np.isfinite(s) & (np.abs(s) >= min_speed)
-    n = int(used.sum())
+    total, n = _moving_sum(np.ascontiguousarray(v), np.ascontiguousarray(s), float(min_speed))
     if n < max(int(min_samples), 1):
         return None
-    raw = float(v[used].mean())
+    raw = total / n
     return CellObservation(value=float(min(max(raw / imu_cfg.imu_max, 0.0), 1.0)), value_raw=raw, n_samples=n,
                            n_total=int(v.shape[0]))
 
