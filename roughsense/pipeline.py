@@ -147,7 +147,8 @@ def run_records(records, cfg: Config | None = None, source: str = "<records>", t
             for rec in records:
                 est.feed(rec)
                 if span:
-                    pos = getattr(rec, "t", t_start) - t_start
+                    t = getattr(rec, "t", t_start)
+                    pos = (float(t[-1]) if isinstance(t, np.ndarray) else float(t)) - t_start
                     if pos - last >= 0.5:
                         pb.update(round(pos - last, 1))
                         last = pos

@@ -21,6 +21,8 @@ COMMANDS: dict[str, str] = {
     "info": "roughsense.cli.info_cmd",
     "imu": "roughsense.cli.imu_cmd",
     "spectrum": "roughsense.cli.spectrum_cmd",
+    "run": "roughsense.cli.run_cmd",
+    "evaluate": "roughsense.cli.evaluate_cmd",
 }
 
 

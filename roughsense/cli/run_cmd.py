@@ -1,0 +1,55 @@
+"""``roughsense run``: replay a recorded bag through the online estimator."""
+
+from __future__ import annotations
+
+HELP = "replay a ROS 1 / ROS 2 (sqlite3, mcap) bag: online RLS-corrected cost map, logs, timing"
+DESCRIPTION = ("Replay a bag holding the IMU, the accumulated SLAM cloud, the rover pose (TF or odometry) and its "
+               "speed through the online estimator, and write the global cost map (.npz, .png, .ply), the cell "
+               "table, the update and prediction logs, the per-block timing table and the resolved config. "
+               "Topics come from the config's bag: section. Ctrl-C or an error midway keeps the outputs of what "
+               "was processed, flagged partial.")
+
+
+def add_arguments(p):
+    p.add_argument("bag", metavar="BAG", help="ROS 1 .bag, ROS 2 bag folder / .db3, or .mcap")
+    p.add_argument("--config", metavar="FILE", help="YAML file of config overrides (topics: bag: section)")
+    p.add_argument("--engine", choices=("batched", "open3d"), help="plane-fit engine (default: config)")
+    p.add_argument("--evaluate", action="store_true", help="also run the paper's evaluation on the result")
+    p.add_argument("-o", "--output", metavar="OUTDIR", default="roughsense-run", help="output folder")
+
+
+def run(args) -> int:
+    from ..config import load_config
+    from ..pipeline import RunError, run_bag
+
+    cfg = load_config(args.config)
+    try:
+        res = run_bag(args.bag, cfg, outdir=args.output, engine=args.engine)
+    except KeyboardInterrupt:
+        print(f"interrupted: partial outputs written to {args.output}")
+        raise
+    except RunError as e:
+        if e.result is not None:
+            print_report(e.result, args.output)
+        raise
+    print_report(res, args.output)
+    if args.evaluate:
+        from .evaluate_cmd import report_evaluation
+
+        report_evaluation(args.output)
+    return 0
+
+
+def print_report(res, outdir) -> None:
+    s = res.summary()
+    t = res.timing
+    print(f"{s['source']}: {s['updates']} updates in {s['seconds']:.1f} s; {s['cells_known']} cells known, "
+          f"{s['cells_observed']} observed; alpha = {s['alpha']:.3f}, beta = {s['beta']:.3f}"
+          + ("  [PARTIAL]" if s["partial"] else ""))
+    print("time per update [us]:  " + "   ".join(f"{r.block} {r.mean_us:,.0f}" for r in t.itertuples()
+                                                 if r.mean_us == r.mean_us))
+    if s["n_problems"]:
+        print(f"{s['n_problems']} problem(s) found in the data (see summary.json), e.g.:")
+        for p in s["problems"][:5]:
+            print(f"  - {p}")
+    print(f"outputs in {outdir}/ (costmap.npz, maps.png, updates.csv, predictions.csv, timing.csv, ...)")

@@ -1,0 +1,85 @@
+"""Figures of the evaluation, like the paper's Fig. 5 (error vs distance, shaded standard error)
+and Fig. 6 (error distributions per distance band with Wilcoxon significance marks)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .plots import _mpl, save_figure
+
+
+def plot_error_vs_distance(runs: dict, path=None, ax=None):
+    """``runs``: {label: error_by_distance table}. Solid e_pc, dashed e_corrected, shaded SEM."""
+    plt = _mpl()
+    own = ax is None
+    if own:
+        fig, ax = plt.subplots(figsize=(7.5, 4.2))
+    else:
+        fig = ax.figure
+    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for i, (label, df) in enumerate(runs.items()):
+        if len(df) == 0:
+            continue
+        c = colors[i % len(colors)]
+        d = df["distance"].to_numpy(float)
+        for kind, ls in (("e_pc", "-"), ("e_corrected", "--")):
+            m = df[f"{kind}_mean"].to_numpy(float)
+            s = df[f"{kind}_sem"].to_numpy(float)
+            name = "V_pc" if kind == "e_pc" else "V_corrected"
+            ax.plot(d, m, ls, color=c, lw=1.6, label=f"{label}: {name}")
+            ax.fill_between(d, m - s, m + s, color=c, alpha=0.18 if kind == "e_pc" else 0.10, lw=0)
+    ax.set_xlabel("prediction distance [m]")
+    ax.set_ylabel("mean absolute error vs V_imu")
+    ax.set_ylim(bottom=0)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, ncol=2 if len(runs) > 1 else 1)
+    ax.set_title("Prediction error against distance (shaded: standard error)")
+    if path is None:
+        return fig
+    if own:
+        return save_figure(fig, path)
+    return fig
+
+
+def plot_bands(runs: dict, path=None):
+    """``runs``: {label: (pairs, bands)}. Box plots of e_pc / e_corrected per band, marks above."""
+    plt = _mpl()
+    n = len(runs)
+    fig, axes = plt.subplots(1, n, figsize=(max(5.0, 4.6 * n), 4.2), squeeze=False)
+    for ax, (label, (pairs, bands)) in zip(axes[0], runs.items()):
+        data, pos, cols = [], [], []
+        ticks, names = [], []
+        for i, row in enumerate(bands.itertuples()):
+            sel = pairs[(pairs["shift"] >= row.shift_from) & (pairs["shift"] <= row.shift_to)]
+            data += [sel["e_pc"].to_numpy(), sel["e_corrected"].to_numpy()]
+            pos += [3 * i, 3 * i + 1]
+            cols += ["#4c72b0", "#dd8452"]
+            ticks.append(3 * i + 0.5)
+            names.append(f"{row.band}\n{row.shift_from}-{row.shift_to} cells\nn={row.n}")
+        if not any(len(d) for d in data):
+            ax.set_title(f"{label}: no pairs")
+            continue
+        bp = ax.boxplot([d if len(d) else [np.nan] for d in data], positions=pos, widths=0.8, patch_artist=True,
+                        showfliers=False)
+        for patch, c in zip(bp["boxes"], cols):
+            patch.set_facecolor(c)
+            patch.set_alpha(0.75)
+        top = max(float(np.nanpercentile(d, 97)) if len(d) else 0 for d in data)
+        for i, row in enumerate(bands.itertuples()):
+            ax.plot([3 * i, 3 * i + 1], [top * 1.06] * 2, color="k", lw=0.8)
+            ax.text(3 * i + 0.5, top * 1.08, row.mark, ha="center", va="bottom", fontsize=9)
+        ax.set_ylim(0, top * 1.25 + 1e-6)
+        ax.set_xticks(ticks)
+        ax.set_xticklabels(names, fontsize=8)
+        ax.set_ylabel("absolute error")
+        ax.set_title(label, fontsize=10)
+        ax.grid(axis="y", alpha=0.3)
+    from matplotlib.patches import Patch
+
+    fig.legend(handles=[Patch(color="#4c72b0", alpha=0.75, label="e_pc (point cloud only)"),
+                        Patch(color="#dd8452", alpha=0.75, label="e_corrected (RLS)")],
+               loc="upper center", ncol=2, fontsize=8, bbox_to_anchor=(0.5, 1.02))
+    fig.tight_layout(rect=(0, 0, 1, 0.94))
+    if path is None:
+        return fig
+    return save_figure(fig, path)

@@ -1,0 +1,112 @@
+"""The online core on a synthetic run whose answer is known (V_imu = 0.6 V_pc + 0.1)."""
+
+import numpy as np
+import pytest
+
+from roughsense.config import Config
+from roughsense.estimator import BLOCKS, Estimator
+from roughsense.records import CloudMap, ImuBatch, Pose, Speed
+from roughsense.vibration import score_imu
+
+from .synth import make_map, make_run
+
+
+@pytest.fixture(scope="module")
+def run_est():
+    est = Estimator(Config())
+    est.feed_all(make_run(seed=0))
+    return est
+
+
+def test_one_update_per_cell_entered(run_est):
+    df = run_est.update_table()
+    # the path runs along y = 0.05 from x = 0 to x < 9: cells kx = 0 .. 35, ky = 0
+    assert df["kx"].tolist() == list(range(36))
+    assert set(df["ky"]) == {0}
+    assert df["left_kx"].iloc[1:].tolist() == list(range(35))
+
+
+def test_rls_recovers_known_mapping(run_est):
+    assert run_est.rls.alpha == pytest.approx(0.6, abs=0.06)
+    assert run_est.rls.beta == pytest.approx(0.1, abs=0.03)
+
+
+def test_correction_applied_to_every_known_cell(run_est):
+    cm = run_est.costmap
+    vpc = cm["v_pc"]
+    known = np.isfinite(vpc)
+    assert known.sum() > 500
+    expect = np.clip(run_est.rls.alpha * vpc[known] + run_est.rls.beta, 0, 1)
+    np.testing.assert_allclose(cm["v_corrected"][known], expect, rtol=1e-6, atol=1e-7)
+    assert np.isnan(cm["v_corrected"][~known]).all()
+
+
+def test_observation_uses_samples_taken_in_the_cell(run_est):
+    """Independent check: batch-score the whole IMU log, then average V_imu_raw over the samples
+    stamped between entering and leaving each cell."""
+    recs = make_run(seed=0)
+    imu = [r for r in recs if isinstance(r, ImuBatch)]
+    t = np.concatenate([r.t for r in imu])
+    acc = np.concatenate([r.acc for r in imu])
+    s = score_imu(t, acc, 0.3, Config().imu)
+    df = run_est.update_table()
+    checked = 0
+    for u in range(1, len(df) - 1):
+        t_in, t_out = df["t"].iloc[u], df["t"].iloc[u + 1]
+        sel = (t >= t_in) & (t < t_out) & np.isfinite(s.v_imu_raw)  # poses come before IMU of equal stamp
+        if sel.sum() >= 20:
+            assert df["v_imu_raw"].iloc[u + 1] == pytest.approx(s.v_imu_raw[sel].mean(), rel=1e-9)
+            checked += 1
+    assert checked > 30
+
+
+def test_log_has_timings_and_predictions(run_est):
+    u = run_est.updates[10]
+    assert set(u.timing_us) == set(BLOCKS) and all(v >= 0 for v in u.timing_us.values())
+    assert u.pred_kx.size > 100 and u.pred_kx.size == u.pred_v_corrected.size
+    r = Config().estimator.log_radius
+    assert np.abs(u.pred_kx - u.kx).max() <= r and np.abs(u.pred_ky - u.ky).max() <= r
+    pt = run_est.prediction_table()
+    assert len(pt) == sum(x.pred_kx.size for x in run_est.updates)
+    tt = run_est.timing_table()
+    assert list(tt["block"]) == list(BLOCKS) + ["total"]
+
+
+def _border_run(hysteresis):
+    cfg = Config().replace(estimator={"hysteresis": hysteresis})
+    est = Estimator(cfg)
+    est.feed(CloudMap(0.0, make_map(0)))
+    rng = np.random.default_rng(0)
+    for i in range(200):  # standing on the border x = 0.25 with 1 cm jitter
+        est.feed(Pose(0.1 * i, 0.25 + rng.normal(0, 0.01), 0.1, 0.0))
+    return len(est.updates)
+
+
+def test_hysteresis_stops_border_flicker():
+    assert _border_run(0.05) == 1
+    assert _border_run(0.0) > 50
+
+
+def test_bad_records_reported_not_fatal():
+    est = Estimator(Config())
+    est.feed(CloudMap(0.0, make_map(0)))
+    est.feed(Speed(0.0, 0.3))
+    est.feed(Pose(0.0, 0.1, 0.1, 0.0))
+    t = np.arange(0, 1, 0.005)
+    acc = np.tile([0.0, 0.0, 9.81], (t.size, 1))
+    acc[5] = np.nan
+    est.feed(ImuBatch(t, acc))
+    est.feed(ImuBatch(t[:10], acc[:10]))  # replayed (out of order)
+    est.feed(Pose(1.0, np.nan, 0.0, 0.0))
+    assert est.counts["imu_dropped"] == 11
+    assert any("NaN" in p for p in est.problems) and any("out of order" in p for p in est.problems)
+    assert any("not finite" in p for p in est.problems)
+
+
+def test_no_cloud_no_update():
+    est = Estimator(Config())
+    for i in range(10):
+        est.feed(Pose(float(i), 0.3 * i, 0.0, 0.0))
+    assert est.updates == []
+    est.feed(CloudMap(10.0, make_map(0)))
+    assert len(est.updates) == 1 and np.isfinite(est.costmap["v_pc"]).sum() > 100
