@@ -67,7 +67,7 @@ def test_damaged_bag_processed_with_problems_reported(records, tmp_path):
     imu = [m for m in msgs if m.topic == CFG.bag.imu_topic]
     out = []
     t_gap = (imu[len(imu) // 2].t_ns, imu[len(imu) // 2].t_ns + int(2e9))
-    for i, m in enumerate(msgs):
+    for m in msgs:
         if m.topic == "/tf" and t_gap[0] <= m.t_ns <= t_gap[1]:
             continue  # no pose for 2 s
         out.append(m)
