@@ -23,6 +23,7 @@ COMMANDS: dict[str, str] = {
     "spectrum": "roughsense.cli.spectrum_cmd",
     "run": "roughsense.cli.run_cmd",
     "evaluate": "roughsense.cli.evaluate_cmd",
+    "calibrate": "roughsense.cli.calibrate_cmd",
 }
 
 
