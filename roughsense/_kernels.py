@@ -128,22 +128,45 @@ def smallest_eigvec(a00, a01, a02, a11, a12, a22):
     return e_lo, e_mid, e_hi, vx * s, vy * s, vz * s
 
 
+_M21 = np.uint64(0x1FFFFF)
+
+
+@njit(cache=True, inline="always")
+def _draw3(state, un):
+    """Three indices in [0, n) from one 64-bit output of the counter-based generator (21 bits
+    each, multiply-shift range reduction; the bias is below n / 2^21)."""
+    state = state + _C1
+    r = _mix(state)
+    s21 = np.uint64(21)
+    i1 = np.int64(((r & _M21) * un) >> s21)
+    i2 = np.int64((((r >> s21) & _M21) * un) >> s21)
+    i3 = np.int64((((r >> np.uint64(42)) & _M21) * un) >> s21)
+    return state, i1, i2, i3
+
+
 @njit(cache=True)
-def ransac_best(local, n, kx, ky, seed, iters, thr, score_points):
+def ransac_best(local, n, kx, ky, seed, iters, thr, score_points, sub):
     """Best of ``iters`` 3-point plane hypotheses by inlier count on a fixed subset of at most
-    ``score_points`` points. Returns (nx, ny, nz, d, valid) with the plane n.p = d."""
+    ``score_points`` points (``j * n // score_points``). ``sub``: scratch (3, >= m) (reallocated
+    if smaller).
+    Returns (nx, ny, nz, d, valid) with the plane n.p = d."""
     state = _cell_state(seed, kx, ky)
     m = n if n <= score_points else score_points
+    if sub.shape[1] < m:
+        sub = np.empty((3, m))
+    sx = sub[0]
+    sy = sub[1]
+    sz = sub[2]
+    for j in range(m):  # the scoring subset, contiguous per coordinate (vectorised count below)
+        k = j if n <= score_points else (j * n) // score_points
+        sx[j] = local[k, 0]
+        sy[j] = local[k, 1]
+        sz[j] = local[k, 2]
     best = -1
     bx, by, bz, bd = 0.0, 0.0, 1.0, 0.0
     un = np.uint64(n)
     for _ in range(iters):
-        state = state + _C1
-        i1 = np.int64(_mix(state) % un)
-        state = state + _C1
-        i2 = np.int64(_mix(state) % un)
-        state = state + _C1
-        i3 = np.int64(_mix(state) % un)
+        state, i1, i2, i3 = _draw3(state, un)
         if i1 == i2 or i1 == i3 or i2 == i3:
             continue
         ux = local[i2, 0] - local[i1, 0]
@@ -166,10 +189,8 @@ def ransac_best(local, n, kx, ky, seed, iters, thr, score_points):
         d = nx * local[i1, 0] + ny * local[i1, 1] + nz * local[i1, 2]
         cnt = 0
         for j in range(m):
-            k = j if n <= score_points else (j * n) // score_points
-            r = nx * local[k, 0] + ny * local[k, 1] + nz * local[k, 2] - d
-            if -thr <= r <= thr:
-                cnt += 1
+            r = nx * sx[j] + ny * sy[j] + nz * sz[j] - d
+            cnt += abs(r) <= thr
         if cnt > best:
             best = cnt
             bx, by, bz, bd = nx, ny, nz, d
@@ -185,33 +206,36 @@ def finish_plane(local, n, nx, ny, nz, d, thr, refine):
     cy = 0.0
     cz = 0.0
     for _ in range(2 if refine else 0):  # least-squares refit on the inliers, twice (local optimisation)
+        # one pass: raw moments of the inliers (the points are centred on the cell's centroid, so the
+        # covariance from raw moments loses nothing: |p| <~ 1 m against noise >~ 1 mm)
         k = 0
-        sx = 0.0
-        sy = 0.0
-        sz = 0.0
+        sx = sy = sz = 0.0
+        sxx = sxy = sxz = syy = syz = szz = 0.0
         for i in range(n):
-            r = nx * local[i, 0] + ny * local[i, 1] + nz * local[i, 2] - d
+            x = local[i, 0]
+            y = local[i, 1]
+            z = local[i, 2]
+            r = nx * x + ny * y + nz * z - d
             if -thr <= r <= thr:
-                sx += local[i, 0]
-                sy += local[i, 1]
-                sz += local[i, 2]
+                sx += x
+                sy += y
+                sz += z
+                sxx += x * x
+                sxy += x * y
+                sxz += x * z
+                syy += y * y
+                syz += y * z
+                szz += z * z
                 k += 1
         if k < 3:
             break
         mx, my, mz = sx / k, sy / k, sz / k
-        a00 = a01 = a02 = a11 = a12 = a22 = 0.0
-        for i in range(n):
-            r = nx * local[i, 0] + ny * local[i, 1] + nz * local[i, 2] - d
-            if -thr <= r <= thr:
-                px = local[i, 0] - mx
-                py = local[i, 1] - my
-                pz = local[i, 2] - mz
-                a00 += px * px
-                a01 += px * py
-                a02 += px * pz
-                a11 += py * py
-                a12 += py * pz
-                a22 += pz * pz
+        a00 = sxx - sx * mx
+        a01 = sxy - sx * my
+        a02 = sxz - sx * mz
+        a11 = syy - sy * my
+        a12 = syz - sy * mz
+        a22 = szz - sz * mz
         e0, e1, e2, vx, vy, vz = smallest_eigvec(a00 / k, a01 / k, a02 / k, a11 / k, a12 / k, a22 / k)
         if not e1 > 1e-12 * max(e2, 1e-300):  # inliers do not span a plane: keep the hypothesis
             break
@@ -266,18 +290,63 @@ def center_and_check(buf, n):
 
 
 @njit(cache=True)
+def fit_one(buf, n, kx, ky, seed, iters, thr, score_points, min_points, refine, res, sub, out, c):
+    """Fit one gathered cell (its n selected points in buf[:n], modified in place) and write the
+    results into row c of ``out = (rmse, npts, inl, normal, zc, status)``. ``res`` is the edge of
+    the cell [m] (for the plane height at its centre). The one routine behind every engine path
+    and cache, so that a cell's result is the same bits whichever path computed it."""
+    rmse, npts, inl, normal, zc, status = out
+    npts[c] = n
+    rmse[c] = np.nan
+    inl[c] = np.nan
+    normal[c, 0] = np.nan
+    normal[c, 1] = np.nan
+    normal[c, 2] = np.nan
+    zc[c] = np.nan
+    if n == 0:
+        status[c] = EMPTY
+        return
+    if n < min_points:
+        status[c] = SPARSE
+        return
+    mx, my, mz, collinear = center_and_check(buf, n)
+    if collinear:
+        status[c] = DEGENERATE
+        return
+    nx, ny, nz, d, valid = ransac_best(buf, n, kx, ky, seed, iters, thr, score_points, sub)
+    if not valid:
+        status[c] = DEGENERATE
+        return
+    e, ir, nx, ny, nz, px, py, pz = finish_plane(buf, n, nx, ny, nz, d, thr, refine)
+    status[c] = OK
+    rmse[c] = e
+    inl[c] = ir
+    normal[c, 0] = nx
+    normal[c, 1] = ny
+    normal[c, 2] = nz
+    # plane height at the cell centre: n.(q - p) = 0 with q = (xc, yc, z)
+    qx = (kx + 0.5) * res - mx
+    qy = (ky + 0.5) * res - my
+    if nz > 0.05:
+        zc[c] = mz + pz - (nx * (qx - px) + ny * (qy - py)) / nz
+    else:
+        zc[c] = mz + pz
+
+
+@njit(cache=True)
+def empty_fits(C):
+    return (np.full(C, np.nan), np.zeros(C, np.int64), np.full(C, np.nan), np.full((C, 3), np.nan),
+            np.full(C, np.nan), np.zeros(C, np.int8))
+
+
+@njit(cache=True)
 def fit_cells(pts, rstart, rbeg, rend, kxs, kys, zref, cell_min_mode, cut, seed, iters, thr, score_points,
               min_points, refine, res):
     """Batched engine over all cells: returns (rmse, npts, inlier_ratio, normal[C,3], zc, status).
 
     ``zc`` is the height [m] of the fitted plane at the cell centre (world frame)."""
     C = rstart.shape[0] - 1
-    rmse = np.full(C, np.nan)
-    inl = np.full(C, np.nan)
-    normal = np.full((C, 3), np.nan)
-    zc = np.full(C, np.nan)
-    npts = np.zeros(C, np.int64)
-    status = np.zeros(C, np.int8)
+    out = empty_fits(C)
     maxn = 0
     for c in range(C):
         m = 0
@@ -286,37 +355,11 @@ def fit_cells(pts, rstart, rbeg, rend, kxs, kys, zref, cell_min_mode, cut, seed,
         if m > maxn:
             maxn = m
     buf = np.empty((max(maxn, 1), 3))
+    sub = np.empty((3, max(score_points, 3)))
     for c in range(C):
         n = gather_select(pts, rstart, rbeg, rend, c, zref[c], cell_min_mode, cut, buf)
-        npts[c] = n
-        if n == 0:
-            status[c] = EMPTY
-            continue
-        if n < min_points:
-            status[c] = SPARSE
-            continue
-        mx, my, mz, collinear = center_and_check(buf, n)
-        if collinear:
-            status[c] = DEGENERATE
-            continue
-        nx, ny, nz, d, valid = ransac_best(buf, n, kxs[c], kys[c], seed, iters, thr, score_points)
-        if not valid:
-            status[c] = DEGENERATE
-            continue
-        e, ir, nx, ny, nz, px, py, pz = finish_plane(buf, n, nx, ny, nz, d, thr, refine)
-        rmse[c] = e
-        inl[c] = ir
-        normal[c, 0] = nx
-        normal[c, 1] = ny
-        normal[c, 2] = nz
-        # plane height at the cell centre: n.(q - p) = 0 with q = (xc, yc, z)
-        qx = (kxs[c] + 0.5) * res - mx
-        qy = (kys[c] + 0.5) * res - my
-        if nz > 0.05:
-            zc[c] = mz + pz - (nx * (qx - px) + ny * (qy - py)) / nz
-        else:
-            zc[c] = mz + pz
-    return rmse, npts, inl, normal, zc, status
+        fit_one(buf, n, kxs[c], kys[c], seed, iters, thr, score_points, min_points, refine, res, sub, out, c)
+    return out
 
 
 @njit(cache=True)
@@ -342,3 +385,236 @@ def cell_hashes(ptsu, rstart, rbeg, rend, pts_z, zref, cell_min_mode, cut):
                     cnt += np.uint64(1)
         out[c] = _mix(h ^ cnt)
     return out
+
+
+# ---------------------------------------------------------------------------------------------
+# Binning and per-cell bookkeeping at ingest
+
+
+@njit(cache=True)
+def key_bounds(pts, res):
+    """(kx_min, ky_min, kx_max, ky_max, all_finite) of ``floor(p / res)`` over the points."""
+    kx0 = ky0 = np.iinfo(np.int64).max
+    kx1 = ky1 = np.iinfo(np.int64).min
+    for i in range(pts.shape[0]):
+        x = pts[i, 0]
+        y = pts[i, 1]
+        if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(pts[i, 2])):
+            return 0, 0, 0, 0, False
+        kx = np.int64(math.floor(x / res))
+        ky = np.int64(math.floor(y / res))
+        kx0 = min(kx0, kx)
+        kx1 = max(kx1, kx)
+        ky0 = min(ky0, ky)
+        ky1 = max(ky1, ky)
+    return kx0, ky0, kx1, ky1, True
+
+
+@njit(cache=True)
+def bin_points(pts, res, kx0, ky0, nx, ny):
+    """Stable counting sort of the points by lattice cell over the rectangle (kx0, ky0, nx, ny).
+    Returns (sorted points, starts[nx*ny + 1]). Same order as ``counting_sort`` of the keys."""
+    n = pts.shape[0]
+    ncell = nx * ny
+    starts = np.zeros(ncell + 1, np.int64)
+    for i in range(n):
+        c = (np.int64(math.floor(pts[i, 1] / res)) - ky0) * nx + (np.int64(math.floor(pts[i, 0] / res)) - kx0)
+        starts[c + 1] += 1
+    for c in range(ncell):
+        starts[c + 1] += starts[c]
+    pos = starts[:-1].copy()
+    out = np.empty((n, 3))
+    for i in range(n):
+        c = (np.int64(math.floor(pts[i, 1] / res)) - ky0) * nx + (np.int64(math.floor(pts[i, 0] / res)) - kx0)
+        j = pos[c]
+        out[j, 0] = pts[i, 0]
+        out[j, 1] = pts[i, 1]
+        out[j, 2] = pts[i, 2]
+        pos[c] = j + 1
+    return out, starts
+
+
+@njit(cache=True)
+def cell_signatures(pts, starts):
+    """Per cell of a sorted cloud: (signature, zmin, zmax). The signature is a 64-bit hash of the
+    cell's points (bits of x, y, z, in order) and their count: equal signatures mean the same
+    points in the same order (up to 2^-64 collisions); 0 for an empty cell."""
+    C = starts.shape[0] - 1
+    sig = np.zeros(C, np.uint64)
+    zlo = np.full(C, np.inf)
+    zhi = np.full(C, -np.inf)
+    u = pts.view(np.uint64)
+    for c in range(C):
+        b = starts[c]
+        e = starts[c + 1]
+        if e == b:
+            continue
+        h = np.uint64(1469598103934665603)
+        lo = np.inf
+        hi = -np.inf
+        for i in range(b, e):
+            h = _mix(h ^ (u[i, 0] * _C1 + u[i, 1] * _C2 + u[i, 2] * _C3))
+            z = pts[i, 2]
+            lo = min(lo, z)
+            hi = max(hi, z)
+        sig[c] = _mix(h ^ np.uint64(e - b)) | np.uint64(1)
+        zlo[c] = lo
+        zhi[c] = hi
+    return sig, zlo, zhi
+
+
+# ---------------------------------------------------------------------------------------------
+# Local window with a per-cell cache (the predictor's hot path)
+
+
+@njit(cache=True, inline="always")
+def _nsel(pts, b, e, zlo, zhi, zlim):
+    """Points of the range [b, e) with z <= zlim (from the cell's z bounds when they decide it)."""
+    if e == b or zlo > zlim:
+        return 0
+    if zhi <= zlim:
+        return e - b
+    k = 0
+    for i in range(b, e):
+        if pts[i, 2] <= zlim:
+            k += 1
+    return k
+
+
+@njit(cache=True)
+def _gather(pts, rb, re, nr, zlim, buf):
+    """The points of ranges rb[:nr]..re[:nr] with z <= zlim, in order, into buf (grown if needed)."""
+    tot = 0
+    for r in range(nr):
+        tot += re[r] - rb[r]
+    if buf.shape[0] < tot:
+        buf = np.empty((tot, 3))
+    m = 0
+    for r in range(nr):
+        for i in range(rb[r], re[r]):
+            if pts[i, 2] <= zlim:
+                buf[m, 0] = pts[i, 0]
+                buf[m, 1] = pts[i, 1]
+                buf[m, 2] = pts[i, 2]
+                m += 1
+    return m, buf
+
+
+@njit(cache=True, inline="always")
+def _copy_row(src, i, dst, j):
+    dst[0][j] = src[0][i]
+    dst[1][j] = src[1][i]
+    dst[2][j] = src[2][i]
+    dst[3][j, 0] = src[3][i, 0]
+    dst[3][j, 1] = src[3][i, 1]
+    dst[3][j, 2] = src[3][i, 2]
+    dst[4][j] = src[4][i]
+    dst[5][j] = src[5][i]
+
+
+@njit(cache=True)
+def window_fits(pts, starts, g0, sig, zlo, zhi, w0, zr, cut, seed, iters, thr, score_points, min_points,
+                refine, res, factor, fill, csig, cnsel, cout, ccsig, ccnsel, ccout, buf, sub):
+    """Fits of the window cells ``w0 = (kx0, ky0, nx, ny)`` of a cloud binned over the rectangle
+    ``g0 = (kx0, ky0, nx, ny)``, with the height cut ``z <= zr + cut``, reusing cached fits.
+
+    The fine cache (``csig``, ``cnsel``, ``cout``: one row per cell of g0) holds the fit of a cell
+    together with the signature of its points and the number that passed the cut; since the points
+    under a height threshold are a nested family, (signature, count) identifies the selection, so a
+    hit is exactly the fit a fresh computation would give. The coarse cache (``cc*``, one row per
+    ``factor x factor`` cell of the coarse rectangle covering g0) does the same for the fill cells.
+    Returns (window fits, filled, hits, misses, buf) (buf grown if a cell needed more room)."""
+    gkx0, gky0, gnx, gny = g0
+    wkx0, wky0, wnx, wny = w0
+    C = wnx * wny
+    out = empty_fits(C)
+    filled = np.zeros(C, np.bool_)
+    zlim = zr + cut
+    hits = 0
+    misses = 0
+    rb = np.empty(factor * factor, np.int64)
+    re = np.empty(factor * factor, np.int64)
+    for wy in range(wny):
+        ky = wky0 + wy
+        row = ky - gky0
+        for wx in range(wnx):
+            kx = wkx0 + wx
+            col = kx - gkx0
+            w = wy * wnx + wx
+            if row < 0 or row >= gny or col < 0 or col >= gnx:
+                out[5][w] = EMPTY
+                continue
+            lin = row * gnx + col
+            b = starts[lin]
+            e = starts[lin + 1]
+            n = _nsel(pts, b, e, zlo[lin], zhi[lin], zlim)
+            if n < min_points:
+                fit_one(buf, n, kx, ky, seed, iters, thr, score_points, min_points, refine, res, sub, out, w)
+                continue
+            if cnsel[lin] == n and csig[lin] == sig[lin]:
+                hits += 1
+            else:
+                misses += 1
+                rb[0] = b
+                re[0] = e
+                m, buf = _gather(pts, rb, re, 1, zlim, buf)
+                fit_one(buf, m, kx, ky, seed, iters, thr, score_points, min_points, refine, res, sub, cout, lin)
+                csig[lin] = sig[lin]
+                cnsel[lin] = n
+            _copy_row(cout, lin, out, w)
+    if not fill:
+        return out, filled, hits, misses, buf
+    ckx0 = gkx0 // factor
+    cky0 = gky0 // factor
+    cnx = (gkx0 + gnx - 1) // factor - ckx0 + 1
+    cny = (gky0 + gny - 1) // factor - cky0 + 1
+    for w in range(C):
+        if out[5][w] != EMPTY and out[5][w] != SPARSE:
+            continue
+        kx = wkx0 + w % wnx
+        ky = wky0 + w // wnx
+        ckx = kx // factor
+        cky = ky // factor
+        crow = cky - cky0
+        ccol = ckx - ckx0
+        if crow < 0 or crow >= cny or ccol < 0 or ccol >= cnx:
+            continue
+        clin = crow * cnx + ccol
+        # the fine children in row-major order (as CellCloud.ranges(coarse, factor) lists them)
+        n = 0
+        nr = 0
+        h = np.uint64(0x6A09E667F3BCC909)
+        for iy in range(factor):
+            r = cky * factor + iy - gky0
+            for ix in range(factor):
+                c = ckx * factor + ix - gkx0
+                s = np.uint64(0)
+                if 0 <= r < gny and 0 <= c < gnx:
+                    lin = r * gnx + c
+                    s = sig[lin]
+                    if starts[lin + 1] > starts[lin]:
+                        rb[nr] = starts[lin]
+                        re[nr] = starts[lin + 1]
+                        nr += 1
+                        n += _nsel(pts, starts[lin], starts[lin + 1], zlo[lin], zhi[lin], zlim)
+                h = _mix(h ^ s) + _C1
+        if n < min_points:
+            continue
+        if ccnsel[clin] == n and ccsig[clin] == h:
+            hits += 1
+        else:
+            misses += 1
+            m, buf = _gather(pts, rb, re, nr, zlim, buf)
+            fit_one(buf, m, ckx, cky, seed, iters, thr, score_points, min_points, refine, res * factor, sub,
+                    ccout, clin)
+            ccsig[clin] = h
+            ccnsel[clin] = n
+        if ccout[5][clin] == OK:
+            out[0][w] = ccout[0][clin]
+            out[2][w] = ccout[2][clin]
+            out[3][w, 0] = ccout[3][clin, 0]
+            out[3][w, 1] = ccout[3][clin, 1]
+            out[3][w, 2] = ccout[3][clin, 2]
+            out[4][w] = ccout[4][clin]
+            filled[w] = True
+    return out, filled, hits, misses, buf

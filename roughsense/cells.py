@@ -2,7 +2,7 @@
 scanning the cloud.
 
 ``CellCloud(points, resolution)`` sorts the points by lattice cell with a stable counting sort
-(O(N + cells)) over the cloud's bounding rectangle of cells. ``ranges(geometry)`` gives the
+(O(N + cells), one compiled pass to find the bounding rectangle of cells, two to sort). ``ranges(geometry)`` gives the
 point ranges of the cells of any grid of the same lattice (a local window, the whole map, or a
 coarser fill grid), which is what the roughness engines consume.
 """
@@ -12,7 +12,8 @@ from __future__ import annotations
 import numpy as np
 
 from . import _kernels as K
-from .grid import GridGeometry, cell_keys
+from .errors import PointCloudError
+from .grid import GridGeometry
 
 
 class CellCloud:
@@ -24,17 +25,30 @@ class CellCloud:
             raise ValueError(f"points must have shape (n, 3), got {pts.shape}")
         self.resolution = float(resolution)
         self.frame = frame
+        self._sig = None
         if pts.shape[0] == 0:
             self.geometry = GridGeometry(self.resolution, (0, 0), (0, 0), frame)
             self.points = pts
             self.starts = np.zeros(1, np.int64)
             return
-        kx, ky = cell_keys(pts[:, 0], pts[:, 1], self.resolution)
-        kx0, ky0 = int(kx.min()), int(ky.min())
-        self.geometry = GridGeometry.from_keys(kx0, ky0, int(kx.max()), int(ky.max()), self.resolution, frame)
-        lin = (ky - ky0) * self.geometry.nx + (kx - kx0)
-        order, self.starts = K.counting_sort(lin, self.geometry.size)
-        self.points = pts[order]
+        kx0, ky0, kx1, ky1, finite = K.key_bounds(pts, self.resolution)
+        if not finite:
+            bad = int((~np.isfinite(pts).all(axis=1)).sum())
+            raise PointCloudError(f"{bad} of {pts.shape[0]} points have a NaN or infinite coordinate: "
+                                  "expected finite x, y, z [m] (drop them when reading the cloud)")
+        self.geometry = GridGeometry.from_keys(kx0, ky0, kx1, ky1, self.resolution, frame)
+        self.points, self.starts = K.bin_points(pts, self.resolution, kx0, ky0, self.geometry.nx,
+                                                self.geometry.ny)
+
+    def signatures(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Per cell of ``self.geometry`` (flat, row-major): (signature uint64, zmin, zmax) [m].
+
+        The signature hashes the cell's points in order and their count (0 = empty cell): a cell
+        whose signature did not change between two clouds holds the same points. Computed once,
+        on first use (one pass over the sorted points)."""
+        if self._sig is None:
+            self._sig = K.cell_signatures(self.points, self.starts)
+        return self._sig
 
     def __len__(self) -> int:
         return int(self.points.shape[0])

@@ -1,23 +1,37 @@
 """Local V_pc prediction around the rover, reusing per-cell results whose points did not change.
 
 The accumulated map is held as a :class:`~roughsense.cells.CellCloud` (points sorted by cell), so
-an update touches only the cells of its window, never the whole cloud. Each cell's fit is cached
-under its lattice key together with a 64-bit hash of the points it was computed from (after the
-height cut); when the window moves by one cell, or a new map message leaves a cell's points
-unchanged, the cached fit is reused. Because every cell's RANSAC draws from a generator seeded by
-``(seed, kx, ky)``, a cached fit is bit-identical to a fresh one: the map does not depend on the
-order in which cells were computed or cached.
+an update touches only the cells of its window, never the whole cloud.
+
+Batched engine (the default): the cache is a set of arrays with one row per cell of the cloud's
+bounding rectangle (and one per coarse fill cell). At ingest (:meth:`LocalPredictor.set_map`) each
+cell gets a 64-bit signature of its points and its z range; the cache rows are carried over to the
+new rectangle by a slice copy. A cached fit stays valid while the cell's signature and the number
+of its points under the height cut are unchanged — the points under a height threshold form a
+nested family, so that count identifies the selection exactly. One compiled call per update
+checks the window's 441 cells (most by their z range alone), fits only the cells that changed or
+entered the window, and fills sparse cells from the (cached) coarse cells: no Python loop over
+cells, no hashing of the window's points.
+
+Other engines (``"open3d"``) use :class:`FitCache`: a dict keyed by cell and a hash of the
+cell's selected points, recomputed every update.
+
+Because every cell's RANSAC draws from a generator seeded by ``(seed, kx, ky)``, a cached fit is
+bit-identical to a fresh one: the map does not depend on the order in which cells were computed
+or cached (``tests/test_determinism.py``, ``tests/test_predictor.py``).
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 
 from . import _kernels as K
 from .cells import CellCloud
 from .config import Config
-from .grid import GridGeometry
-from .roughness import ENGINES, CellFits, RoughnessResult, _result
+from .grid import GridGeometry, window_cells
+from .roughness import ENGINES, CellFits, RoughnessResult, _result, fit_batched
 
 _FIELDS = ("rmse", "n_points", "inlier_ratio", "normal", "z", "status")
 
@@ -37,7 +51,7 @@ class FitCache:
         self._d.clear()
 
     def fits(self, fit, cloud: CellCloud, ranges, zref: float, cell_min_mode: bool, cfg: Config,
-             tag: int = 0) -> CellFits:
+             tag: int = 0, resolution: float | None = None) -> CellFits:
         rstart, rbeg, rend, kx, ky = ranges
         C = rstart.shape[0] - 1
         zr = np.full(C, zref)
@@ -71,7 +85,7 @@ class FitCache:
                 sub = (np.arange(0, m.size * p + 1, p, dtype=np.int64), rbeg[sel], rend[sel], kx[m], ky[m])
             else:  # pragma: no cover - ranges() always gives equal counts per cell
                 raise ValueError("ranges with unequal counts per cell")
-            f = fit(cloud, sub, zr[m], cell_min_mode, cfg)
+            f = fit(cloud, sub, zr[m], cell_min_mode, cfg, resolution=resolution)
             for j, c in enumerate(miss):
                 out.rmse[c], out.n_points[c], out.inlier_ratio[c] = f.rmse[j], f.n_points[j], f.inlier_ratio[j]
                 out.normal[c] = f.normal[j]
@@ -81,6 +95,66 @@ class FitCache:
         return out
 
 
+class ArrayFitCache:
+    """The batched engine's cache: fit results in arrays indexed by cell of the cloud's rectangle
+    (fine) and of the coarse rectangle covering it (fill cells), each row with the signature and
+    selected-point count it was computed from (count -1 = empty row)."""
+
+    def __init__(self, factor: int):
+        self.factor = factor
+        self.g0 = (0, 0, 0, 0)
+        self.fine = self._rows(0)
+        self.coarse = self._rows(0)
+        self.hits = 0
+        self.misses = 0
+
+    @staticmethod
+    def _rows(C: int):
+        return (np.zeros(C, np.uint64), np.full(C, -1, np.int64), K.empty_fits(C))
+
+    def __len__(self) -> int:
+        return int((self.fine[1] >= 0).sum() + (self.coarse[1] >= 0).sum())
+
+    def clear(self) -> None:
+        self.fine[1][:] = -1
+        self.coarse[1][:] = -1
+
+    def coarse_rect(self, g0):
+        kx0, ky0, nx, ny = g0
+        f = self.factor
+        if nx == 0 or ny == 0:
+            return (0, 0, 0, 0)
+        return (kx0 // f, ky0 // f, (kx0 + nx - 1) // f - kx0 // f + 1, (ky0 + ny - 1) // f - ky0 // f + 1)
+
+    def rebase(self, g0) -> None:
+        """Carry the rows over to the rectangle g0 = (kx0, ky0, nx, ny) (cells outside are dropped)."""
+        g0 = tuple(int(v) for v in g0)
+        if g0 == self.g0:
+            return
+        self.fine = _rebase(self.fine, self.g0, g0)
+        self.coarse = _rebase(self.coarse, self.coarse_rect(self.g0), self.coarse_rect(g0))
+        self.g0 = g0
+
+
+def _rebase(rows, old, new):
+    """The cache rows of rectangle ``old`` re-laid over rectangle ``new`` (overlap copied)."""
+    out = ArrayFitCache._rows(new[2] * new[3])
+    ox0, oy0, onx, ony = old
+    nx0, ny0, nnx, nny = new
+    x0, x1 = max(ox0, nx0), min(ox0 + onx, nx0 + nnx)
+    y0, y1 = max(oy0, ny0), min(oy0 + ony, ny0 + nny)
+    if x1 <= x0 or y1 <= y0:
+        return out
+    src = (slice(y0 - oy0, y1 - oy0), slice(x0 - ox0, x1 - ox0))
+    dst = (slice(y0 - ny0, y1 - ny0), slice(x0 - nx0, x1 - nx0))
+    flat_old = (rows[0], rows[1], *rows[2])
+    flat_new = (out[0], out[1], *out[2])
+    for a, b in zip(flat_old, flat_new):
+        tail = a.shape[1:]
+        b.reshape((nny, nnx) + tail)[dst] = a.reshape((ony, onx) + tail)[src]
+    return out
+
+
 class LocalPredictor:
     """V_pc of the window around the rover from the latest accumulated map, with a fit cache."""
 
@@ -88,15 +162,30 @@ class LocalPredictor:
         self.cfg = cfg or Config()
         self.engine = engine or self.cfg.roughness.engine
         self._fit = ENGINES[self.engine]
+        self._fast = self._fit is fit_batched
         self.cloud: CellCloud | None = None
-        self.cache = FitCache()
+        self.cache = ArrayFitCache(self.cfg.grid.coarse_factor) if self._fast else FitCache()
         self.map_version = 0
+        self._buf = np.empty((256, 3))
+        self._sub = np.empty((3, max(self.cfg.roughness.score_points, 3)))
+        self._sig = None
 
-    def set_map(self, points: np.ndarray) -> CellCloud:
-        """Ingest a new accumulated cloud (the whole map so far, as SLAM publishes it)."""
+    def set_map(self, points: np.ndarray | CellCloud) -> CellCloud:
+        """Ingest a new accumulated cloud (the whole map so far, as SLAM publishes it): bin it by
+        cell and, for the batched engine, sign each cell and carry the cache over. Cached fits of
+        cells whose points did not change stay valid."""
         g = self.cfg.grid
-        self.cloud = CellCloud(points, g.resolution, g.frame)
+        if isinstance(points, CellCloud):
+            if not math.isclose(points.resolution, g.resolution, rel_tol=1e-12):
+                raise ValueError(f"CellCloud resolution {points.resolution} m != grid.resolution {g.resolution} m")
+            self.cloud = points
+        else:
+            self.cloud = CellCloud(points, g.resolution, g.frame)
         self.map_version += 1
+        if self._fast:
+            geo = self.cloud.geometry
+            self._sig = self.cloud.signatures()
+            self.cache.rebase((geo.index0[0], geo.index0[1], geo.nx, geo.ny))
         return self.cloud
 
     def predict(self, x: float, y: float, z: float, geometry: GridGeometry | None = None) -> RoughnessResult | None:
@@ -104,12 +193,31 @@ class LocalPredictor:
         if self.cloud is None or len(self.cloud) == 0:
             return None
         g = self.cfg.grid
-        geom = geometry or GridGeometry.window_around(x, y, g.resolution, g.window, g.frame)
-        fits = self.cache.fits(self._fit, self.cloud, self.cloud.ranges(geom), z, False, self.cfg)
-        filled = np.zeros(geom.size, bool)
-        if g.fill_from_coarse:
-            filled = self._fill(geom, fits, z)
-        return _result(geom, fits, filled, self.cfg)
+        if geometry is None:
+            res = g.resolution
+            h = window_cells(g.window, res)
+            kx, ky = math.floor(x / res), math.floor(y / res)
+            geom = GridGeometry(res, (kx - h, ky - h), (2 * h + 1, 2 * h + 1), g.frame)
+        else:
+            geom = geometry
+        if not self._fast:
+            fits = self.cache.fits(self._fit, self.cloud, self.cloud.ranges(geom), z, False, self.cfg)
+            filled = np.zeros(geom.size, bool)
+            if g.fill_from_coarse:
+                filled = self._fill(geom, fits, z)
+            return _result(geom, fits, filled, self.cfg)
+        rc = self.cfg.roughness
+        c = self.cache
+        sig, zlo, zhi = self._sig
+        out, filled, hits, misses, self._buf = K.window_fits(
+            self.cloud.points, self.cloud.starts, c.g0, sig, zlo, zhi,
+            (geom.index0[0], geom.index0[1], geom.nx, geom.ny), float(z), g.height_cut, rc.seed, rc.iterations,
+            rc.inlier_threshold, rc.score_points, g.min_points, rc.refine, self.cloud.resolution, g.coarse_factor,
+            g.fill_from_coarse, c.fine[0], c.fine[1], c.fine[2], c.coarse[0], c.coarse[1], c.coarse[2],
+            self._buf, self._sub)
+        c.hits += hits
+        c.misses += misses
+        return _result(geom, CellFits(*out), filled, self.cfg)
 
     def _fill(self, geom: GridGeometry, fits: CellFits, z: float) -> np.ndarray:
         g = self.cfg.grid
@@ -122,7 +230,8 @@ class LocalPredictor:
         ck = np.unique(np.c_[np.floor_divide(kx[need], f), np.floor_divide(ky[need], f)], axis=0)
         coarse = GridGeometry.from_keys(int(ck[:, 0].min()), int(ck[:, 1].min()), int(ck[:, 0].max()),
                                         int(ck[:, 1].max()), g.resolution * f, g.frame)
-        cf = self.cache.fits(self._fit, self.cloud, self.cloud.ranges(coarse, factor=f), z, False, self.cfg, tag=f)
+        cf = self.cache.fits(self._fit, self.cloud, self.cloud.ranges(coarse, factor=f), z, False, self.cfg, tag=f,
+                             resolution=g.resolution * f)
         ckx, cky = (a.ravel() for a in coarse.keys())
         idx = np.flatnonzero(need)
         lin = (np.floor_divide(ky[idx], f) - coarse.index0[1]) * coarse.nx + (np.floor_divide(kx[idx], f) - coarse.index0[0])

@@ -91,16 +91,21 @@ class RoughnessResult:
 
 
 # ---------------------------------------------------------------------------------------------
-def fit_batched(cloud: CellCloud, ranges, zref: np.ndarray, cell_min_mode: bool, cfg: Config) -> CellFits:
+def fit_batched(cloud: CellCloud, ranges, zref: np.ndarray, cell_min_mode: bool, cfg: Config,
+                resolution: float | None = None) -> CellFits:
+    """The batched engine over the cells described by ``ranges`` (see :meth:`CellCloud.ranges`).
+    ``resolution``: edge of those cells [m] (default the cloud's; coarse fill cells are larger)."""
     rstart, rbeg, rend, kx, ky = ranges
     rc, g = cfg.roughness, cfg.grid
     out = K.fit_cells(cloud.points, rstart, rbeg, rend, kx, ky, zref, cell_min_mode, g.height_cut, rc.seed,
                       rc.iterations, rc.inlier_threshold, rc.score_points, g.min_points, rc.refine,
-                      cloud.resolution)
+                      cloud.resolution if resolution is None else resolution)
     return CellFits(*out)
 
 
-def fit_open3d(cloud: CellCloud, ranges, zref: np.ndarray, cell_min_mode: bool, cfg: Config) -> CellFits:
+def fit_open3d(cloud: CellCloud, ranges, zref: np.ndarray, cell_min_mode: bool, cfg: Config,
+               resolution: float | None = None) -> CellFits:
+    """The reference engine: Open3D ``segment_plane`` cell by cell (same selection, refit, RMSE)."""
     import open3d as o3d
 
     rstart, rbeg, rend, kx, ky = ranges
@@ -111,7 +116,7 @@ def fit_open3d(cloud: CellCloud, ranges, zref: np.ndarray, cell_min_mode: bool, 
     sizes = np.add.reduceat(rend - rbeg, rstart[:-1]) if C else np.zeros(0, np.int64)
     buf = np.empty((max(int(sizes.max()) if C else 1, 1), 3))
     o3d.utility.random.seed(rc.seed)
-    res = cloud.resolution
+    res = cloud.resolution if resolution is None else resolution
     for c in range(C):
         n = K.gather_select(cloud.points, rstart, rbeg, rend, c, zref[c], cell_min_mode, g.height_cut, buf)
         fits.n_points[c] = n
@@ -145,7 +150,7 @@ def fit_open3d(cloud: CellCloud, ranges, zref: np.ndarray, cell_min_mode: bool, 
     return fits
 
 
-Engine = Callable[[CellCloud, tuple, np.ndarray, bool, Config], CellFits]
+Engine = Callable[..., CellFits]  # (cloud, ranges, zref, cell_min_mode, cfg, resolution=None)
 ENGINES: dict[str, Engine] = {"batched": fit_batched, "open3d": fit_open3d}
 
 
@@ -224,7 +229,7 @@ def _fill_from_coarse(cloud, geometry, fits, fit, zr, cell_min_mode, cfg) -> np.
     per = f * f
     sel_r = (uniq[:, None] * per + np.arange(per)[None, :]).ravel()
     ranges = (np.arange(0, uniq.size * per + 1, per, dtype=np.int64), rbeg[sel_r], rend[sel_r], gkx[uniq], gky[uniq])
-    cfits = fit(cloud, ranges, np.full(uniq.size, zr), cell_min_mode, cfg)
+    cfits = fit(cloud, ranges, np.full(uniq.size, zr), cell_min_mode, cfg, resolution=g.resolution * f)
     ok = cfits.status[inv] == K.OK
     idx = np.flatnonzero(need)[ok]
     src = inv[ok]
