@@ -83,3 +83,23 @@ def plot_bands(runs: dict, path=None):
     if path is None:
         return fig
     return save_figure(fig, path)
+
+
+def plot_truth_agreement(est, true, spearman: float, title: str = "", path=None):
+    """Scatter of the estimated V_pc_hat against the simulator's true cell roughness."""
+    plt = _mpl()
+    fig, ax = plt.subplots(figsize=(4.8, 4.4))
+    ax.plot(np.asarray(true) * 100, np.asarray(est) * 100, ".", ms=3, alpha=0.5)
+    hi = float(np.nanpercentile(np.r_[est, true], 99.5)) * 100
+    ax.plot([0, hi], [0, hi], "k--", lw=0.8, label="y = x")
+    ax.set_xlim(0, hi)
+    ax.set_ylim(0, hi)
+    ax.set_xlabel("true cell roughness (heightfield RMSE) [cm]")
+    ax.set_ylabel("V_pc_hat from the simulated LiDAR map [cm]")
+    ax.set_title(f"{title}\nSpearman rho = {spearman:.2f}, {len(est)} cells near the path", fontsize=9)
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    if path is None:
+        return fig
+    return save_figure(fig, path)

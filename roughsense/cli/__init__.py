@@ -24,6 +24,7 @@ COMMANDS: dict[str, str] = {
     "run": "roughsense.cli.run_cmd",
     "evaluate": "roughsense.cli.evaluate_cmd",
     "calibrate": "roughsense.cli.calibrate_cmd",
+    "demo": "roughsense.cli.demo_cmd",
 }
 
 

@@ -1,0 +1,157 @@
+"""``roughsense demo``: the whole method on built-in simulated runs, in one call.
+
+For each terrain and speed: simulate a Leo-Rover-like run (:mod:`roughsense.simulate`), write it
+as a real ROS 2 bag with its ground truth, find the rover's own vibration line from the
+stationary recording against the moving one (:func:`roughsense.spectrum.find_resonances`), replay
+the bag through the online estimator (:func:`roughsense.pipeline.run_bag`) with the notch bands
+found, evaluate the predictions against the later observations (:mod:`roughsense.evaluate`) and
+compare V_pc with the true terrain roughness the simulator knows. A summary table (CSV and
+Markdown, with the paper's figures beside ours) and the figures are written to ``outdir``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from .config import Config, load_config
+from .costmap import _jsonable
+from .io.atomic import atomic_write_text
+
+#: The paper's overall mean errors (point cloud only -> corrected) and improvement, for reference.
+PAPER = {"lunalab": (0.091, 0.049, 46), "lakeshore": (0.169, 0.045, 73), "mine": (0.109, 0.082, 25)}
+DEMO_CONFIG = Path(__file__).resolve().parent / "data" / "demo.yaml"
+
+
+@dataclass
+class DemoResult:
+    outdir: Path
+    table: pd.DataFrame
+    runs: dict = field(default_factory=dict)
+    written: list[Path] = field(default_factory=list)
+
+
+def demo_config(path: str | os.PathLike | None = None) -> Config:
+    """The demo's config: the simulated Leo Rover's calibration (``roughsense/data/demo.yaml``),
+    or the user's file."""
+    return load_config(path or DEMO_CONFIG)
+
+
+def truth_agreement(costmap, truth, max_distance: float | None = None, path_xy=None) -> dict:
+    """Spearman and Pearson correlation of V_pc_hat with the simulator's true cell roughness over
+    the cells where both are known (optionally within ``max_distance`` m of the driven path)."""
+    from scipy.stats import pearsonr, spearmanr
+
+    g = costmap.geometry
+    xc, yc = g.centers()
+    true = truth.lookup(xc.ravel(), yc.ravel(), "roughness").reshape(g.shape)
+    est = costmap["v_pc_raw"].astype(float)
+    ok = np.isfinite(true) & np.isfinite(est) & (costmap["filled"] < 0.5 if "filled" in costmap else True)
+    if max_distance is not None and path_xy is not None and len(path_xy):
+        from scipy.spatial import cKDTree
+
+        d, _ = cKDTree(np.asarray(path_xy)[:, :2]).query(np.c_[xc.ravel(), yc.ravel()])
+        ok &= (d.reshape(g.shape) <= max_distance)
+    n = int(ok.sum())
+    if n < 3:
+        return {"n_cells": n, "spearman": np.nan, "pearson": np.nan}
+    return {"n_cells": n, "spearman": float(spearmanr(est[ok], true[ok]).statistic),
+            "pearson": float(pearsonr(est[ok], true[ok]).statistic), "est": est[ok], "true": true[ok]}
+
+
+def run_one(outdir: Path, terrain: str, speed: float, seed: int, cfg: Config, fmt: str = "ros2",
+            progress: bool | None = None, log=print) -> dict:
+    """Simulate, write, find the notch, replay, evaluate one run; returns its summary row."""
+    from .evaluate import evaluate_run
+    from .pipeline import run_bag
+    from .plots_eval import plot_truth_agreement
+    from .plots_imu import plot_spectra
+    from .simulate.rover import simulate_stationary
+    from .simulate.run import simulate_run, write_run
+    from .spectrum import find_resonances
+
+    d = Path(outdir)
+    t0 = time.perf_counter()
+    log(f"[{terrain} {speed:g} m/s] simulating the run (terrain, MID-360-like LiDAR, Leo-Rover-like IMU) ...")
+    sim = simulate_run(terrain, speed=speed, seed=seed, progress=progress)
+    paths = write_run(sim, d / "sim", fmt=fmt, stationary_seconds=20.0)
+    t_sim = time.perf_counter() - t0
+    # the rover's own vibration lines: stationary (wheels in the air) vs moving
+    st = simulate_stationary(20.0, speed, seed, sim.rover, t0=sim.meta.get("t0", 0.0))
+    res_spec = find_resonances(st.acc, sim.imu.acc, cfg.imu)
+    plot_spectra(res_spec, title=f"{terrain} {speed:g} m/s: stationary vs moving", path=d / "spectrum.png")
+    bands = res_spec.bands
+    run_cfg = cfg.replace(imu={"notch_bands": bands}) if bands else cfg
+    log(f"[{terrain} {speed:g} m/s] rover lines found: "
+        + (", ".join(f"{c:.2f} Hz (width {w:.1f})" for c, w in bands) if bands else "none (config's bands kept)"))
+    t1 = time.perf_counter()
+    log(f"[{terrain} {speed:g} m/s] replaying {paths['bag']} through the online estimator ...")
+    res = run_bag(paths["bag"], run_cfg, outdir=d / "run", progress=progress)
+    t_run = time.perf_counter() - t1
+    ev = evaluate_run(d / "run", label=f"{terrain} {speed:g} m/s")
+    ev.write(d / "run")
+    agree = truth_agreement(res.costmap, sim.truth, max_distance=cfg.grid.window / 2, path_xy=sim.driven_path)
+    if agree["n_cells"] >= 3:
+        plot_truth_agreement(agree["est"], agree["true"], agree["spearman"], title=f"{terrain} {speed:g} m/s",
+                             path=d / "vpc_vs_true_roughness.png")
+    o = ev.overall
+    tim = ev.timing.set_index("block")["mean_us"]
+    marks = dict(zip(ev.bands["band"], ev.bands["mark"]))
+    pvals = dict(zip(ev.bands["band"], ev.bands["p_value"]))
+    row = {"terrain": terrain, "speed_ms": speed, "seed": seed, "updates": len(res.estimator.updates),
+           "cells_observed": int(np.nansum(res.costmap["observed"])), "pairs": o["n"],
+           "e_pc": o["e_pc_mean"], "e_corrected": o["e_corrected_mean"], "improvement_pct": o["improvement_pct"],
+           "short": marks.get("short"), "medium": marks.get("medium"), "long": marks.get("long"),
+           "p_short": pvals.get("short"), "p_medium": pvals.get("medium"), "p_long": pvals.get("long"),
+           "alpha": res.estimator.rls.alpha, "beta": res.estimator.rls.beta,
+           "spearman_vpc_true": agree["spearman"], "truth_cells": agree["n_cells"],
+           "notch_hz": ";".join(f"{c:.2f}" for c, _ in bands),
+           "prediction_us": float(tim.get("prediction", np.nan)), "correction_us": float(tim.get("correction", np.nan)),
+           "sim_s": t_sim, "pipeline_s": t_run, "outdir": str(d)}
+    log(f"[{terrain} {speed:g} m/s] mean error V_pc {row['e_pc']:.3f} -> V_corrected {row['e_corrected']:.3f} "
+        f"({row['improvement_pct']:+.0f} %), Spearman(V_pc, true roughness) = {row['spearman_vpc_true']:.2f}")
+    return row
+
+
+def run_demo(outdir: str | os.PathLike = "roughsense-demo", terrains=("lunalab",), speeds=(0.3,), seed: int = 0,
+             cfg: Config | None = None, fmt: str = "ros2", progress: bool | None = None, log=print) -> DemoResult:
+    """Run the demo for every terrain x speed; write ``summary.csv``, ``summary.md`` and figures."""
+    from .evaluate import evaluate_run
+    from .plots_eval import plot_error_vs_distance
+
+    cfg = cfg or demo_config()
+    out = Path(outdir)
+    out.mkdir(parents=True, exist_ok=True)
+    rows, curves = [], {}
+    for terrain in terrains:
+        for speed in speeds:
+            d = out / f"{terrain}_{speed:g}ms"
+            rows.append(run_one(d, terrain, float(speed), seed, cfg, fmt, progress, log))
+            curves[f"{terrain} {speed:g} m/s"] = evaluate_run(d / "run").by_distance
+    table = pd.DataFrame(rows)
+    res = DemoResult(out, table)
+    res.written.append(atomic_write_text(out / "summary.csv", table.to_csv(index=False)))
+    res.written.append(atomic_write_text(out / "summary.md", summary_markdown(table)))
+    res.written.append(atomic_write_text(out / "summary.json", json.dumps(_jsonable(rows), indent=2, default=str)))
+    res.written.append(plot_error_vs_distance(curves, path=out / "error_vs_distance.png"))
+    return res
+
+
+def summary_markdown(table: pd.DataFrame) -> str:
+    lines = ["| terrain | speed [m/s] | updates | mean e_pc | mean e_corrected | improvement | bands (short/med/long) "
+             "| Spearman V_pc vs true roughness | alpha | beta | paper (e_pc -> e_corr, impr.) |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in table.itertuples():
+        p = PAPER.get(r.terrain)
+        ref = f"{p[0]:.3f} -> {p[1]:.3f} ({p[2]} %)" if p else ""
+        lines.append(f"| {r.terrain} | {r.speed_ms:g} | {r.updates} | {r.e_pc:.3f} | {r.e_corrected:.3f} | "
+                     f"{r.improvement_pct:+.0f} % | {r.short} / {r.medium} / {r.long} | {r.spearman_vpc_true:.2f} | "
+                     f"{r.alpha:.2f} | {r.beta:.2f} | {ref} |")
+    return "\n".join(lines) + "\n\nBand marks: paired Wilcoxon signed-rank test of e_pc vs e_corrected " \
+                              "(*** p<0.001, ** p<0.01, * p<0.05, n.s. not significant).\n"
