@@ -37,7 +37,8 @@ class LidarParams:
     voxel: float = 0.02                 #: voxel edge of the accumulated map [m]
     map_max_range: float = 6.0          #: points farther from the sensor are not added to the map [m] (RTAB-Map's cloud_max_depth)
     map_max_height: float = 1.5         #: points higher than this above the sensor are not added [m] (ceiling culling)
-    publish_period: float = 2.0         #: the map is published every this many seconds [s]
+    publish_period: float = 2.0         #: the map is published every this many seconds [s] ...
+    publish_distance: float = 0.5       #: ... once the rover has moved this far since the last one [m]
     drift_pos: tuple = (0.008, 0.008, 0.004)   #: std of the drifting position offset x, y, z [m]
     drift_ang_deg: tuple = (0.03, 0.03, 0.1)   #: std of the drifting roll, pitch, yaw offset [deg]
     drift_tau: float = 15.0             #: correlation time of the drift [s]
@@ -47,10 +48,10 @@ class LidarParams:
     def __post_init__(self):
         if not (isinstance(self.rays_per_scan, int) and self.rays_per_scan >= 1):
             raise ConfigError(f"lidar rays_per_scan = {self.rays_per_scan!r}: expected an integer >= 1")
-        for nm in ("rate", "range_sigma", "voxel", "publish_period", "drift_tau", "map_max_range",
+        for nm in ("rate", "range_sigma", "voxel", "publish_period", "drift_tau", "map_max_range", "publish_distance",
                    "map_max_height"):
             v = getattr(self, nm)
-            if not (v > 0 or (nm == "range_sigma" and v == 0)):
+            if not (v > 0 or (nm in ("range_sigma", "publish_distance") and v == 0)):
                 raise ConfigError(f"lidar {nm} = {v!r}: expected > 0")
         lo, hi = self.elevation_deg
         if not -90 <= lo < hi <= 90:
@@ -158,12 +159,16 @@ class VoxelMap:
         return (q[:, 0] << (2 * self._B)) | (q[:, 1] << self._B) | q[:, 2]
 
     def add(self, points: np.ndarray) -> None:
+        """Add points (n, 3) [m]: sums and counts of the voxels they fall in."""
         if len(points) == 0:
             return
         k = self._key(points)
-        uk, inv = np.unique(k, return_inverse=True)
-        s = np.column_stack([np.bincount(inv, weights=points[:, j], minlength=len(uk)) for j in range(3)])
-        c = np.bincount(inv, minlength=len(uk))
+        order = np.argsort(k, kind="stable")
+        ks = k[order]
+        starts = np.concatenate([[0], np.flatnonzero(ks[1:] != ks[:-1]) + 1])
+        uk = ks[starts]
+        s = np.add.reduceat(points[order], starts, axis=0)
+        c = np.diff(np.append(starts, len(ks)))
         pos = np.searchsorted(self.keys, uk)
         found = np.zeros(len(uk), bool)
         inb = pos < len(self.keys)
@@ -172,11 +177,11 @@ class VoxelMap:
         self.counts[pos[found]] += c[found]
         new = ~found
         if new.any():
-            keys = np.concatenate([self.keys, uk[new]])
-            order = np.argsort(keys, kind="stable")
-            self.keys = keys[order]
-            self.sums = np.concatenate([self.sums, s[new]])[order]
-            self.counts = np.concatenate([self.counts, c[new]])[order]
+            # merge two sorted key lists: insert the new keys before their searchsorted positions
+            at = pos[new]
+            self.keys = np.insert(self.keys, at, uk[new])
+            self.sums = np.insert(self.sums, at, s[new], axis=0)
+            self.counts = np.insert(self.counts, at, c[new])
 
     def __len__(self) -> int:
         return len(self.keys)
@@ -240,7 +245,9 @@ def simulate_map(scanner: LidarScanner, truth: PoseTrack, drift: Drift, t_start:
                  rng: np.random.Generator, batch: int = 10, progress=None) -> tuple[list[CloudMap], dict]:
     """Scan from ``t_start`` to ``t_end`` at the sensor rate; publish the accumulated map.
 
-    Returns the CloudMaps (one every ``publish_period``, and one at the end) and statistics.
+    Returns the CloudMaps (one when ``publish_period`` has passed and the sensor has moved
+    ``publish_distance`` since the last one — a SLAM map changes only when the robot moves — and
+    one at the end) and statistics.
     ``progress`` is an optional callable(n_scans_done).
     """
     p = scanner.params
@@ -254,6 +261,7 @@ def simulate_map(scanner: LidarScanner, truth: PoseTrack, drift: Drift, t_start:
     vmap = VoxelMap(p.voxel)
     clouds: list[CloudMap] = []
     next_pub = t_start + p.publish_period
+    last_pub_xy = None
     n_raw = 0
     pending: list[np.ndarray] = []
     lo, hi = p.range_m
@@ -276,12 +284,16 @@ def simulate_map(scanner: LidarScanner, truth: PoseTrack, drift: Drift, t_start:
             pm = pm[pm[:, 2] <= epos[j, 2] + (eR[j] @ mount)[2] + p.map_max_height]
             pending.append(pm)
             n_raw += len(pm)
-            if times[i] + 1e-9 >= next_pub or i == n_scans - 1:
+            if last_pub_xy is None:
+                last_pub_xy = pos[j, :2].copy()
+            moved = float(np.hypot(*(pos[j, :2] - last_pub_xy)))
+            if (times[i] + 1e-9 >= next_pub and moved >= p.publish_distance) or i == n_scans - 1:
                 vmap.add(np.concatenate(pending))
                 pending = []
                 clouds.append(CloudMap(float(times[i]), vmap.points(), "map",
                                        {"voxel": p.voxel, "scans": int(i) + 1, "raw_points": n_raw}))
-                next_pub += p.publish_period
+                next_pub = times[i] + p.publish_period
+                last_pub_xy = pos[j, :2].copy()
         if progress is not None:
             progress(len(idx))
     return clouds, {"scans": n_scans, "raw_points": n_raw, "map_points": len(vmap)}
