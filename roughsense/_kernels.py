@@ -157,7 +157,7 @@ def ransac_best(local, n, kx, ky, seed, iters, thr, score_points, sub):
     sx = sub[0]
     sy = sub[1]
     sz = sub[2]
-    for j in range(m):  # the scoring subset, contiguous per coordinate (vectorised count below)
+    for j in range(m):  # the scoring subset, contiguous per coordinate (SIMD count below)
         k = j if n <= score_points else (j * n) // score_points
         sx[j] = local[k, 0]
         sy[j] = local[k, 1]
@@ -183,9 +183,10 @@ def ransac_best(local, n, kx, ky, seed, iters, thr, score_points, sub):
         lv = vx * vx + vy * vy + vz * vz
         if nn <= 1e-9 * (lu + lv) or nn == 0.0:
             continue
-        nx /= nn
-        ny /= nn
-        nz /= nn
+        inv = 1.0 / nn
+        nx *= inv
+        ny *= inv
+        nz *= inv
         d = nx * local[i1, 0] + ny * local[i1, 1] + nz * local[i1, 2]
         cnt = 0
         for j in range(m):
@@ -411,21 +412,23 @@ def key_bounds(pts, res):
 
 
 @njit(cache=True)
-def bin_points(pts, res, kx0, ky0, nx, ny):
+def bin_points(pts, res, kx0, ky0, nx, ny, lin):
     """Stable counting sort of the points by lattice cell over the rectangle (kx0, ky0, nx, ny).
-    Returns (sorted points, starts[nx*ny + 1]). Same order as ``counting_sort`` of the keys."""
+    ``lin``: scratch of n integers (int32 if nx * ny fits) for the cell ids. Returns (sorted
+    points, starts[nx*ny + 1]). Same order as ``counting_sort`` of the keys."""
     n = pts.shape[0]
     ncell = nx * ny
     starts = np.zeros(ncell + 1, np.int64)
     for i in range(n):
         c = (np.int64(math.floor(pts[i, 1] / res)) - ky0) * nx + (np.int64(math.floor(pts[i, 0] / res)) - kx0)
+        lin[i] = c
         starts[c + 1] += 1
     for c in range(ncell):
         starts[c + 1] += starts[c]
     pos = starts[:-1].copy()
     out = np.empty((n, 3))
     for i in range(n):
-        c = (np.int64(math.floor(pts[i, 1] / res)) - ky0) * nx + (np.int64(math.floor(pts[i, 0] / res)) - kx0)
+        c = lin[i]
         j = pos[c]
         out[j, 0] = pts[i, 0]
         out[j, 1] = pts[i, 1]

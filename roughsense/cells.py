@@ -37,8 +37,9 @@ class CellCloud:
             raise PointCloudError(f"{bad} of {pts.shape[0]} points have a NaN or infinite coordinate: "
                                   "expected finite x, y, z [m] (drop them when reading the cloud)")
         self.geometry = GridGeometry.from_keys(kx0, ky0, kx1, ky1, self.resolution, frame)
+        lin = np.empty(pts.shape[0], np.int32 if self.geometry.size < 2**31 - 1 else np.int64)
         self.points, self.starts = K.bin_points(pts, self.resolution, kx0, ky0, self.geometry.nx,
-                                                self.geometry.ny)
+                                                self.geometry.ny, lin)
 
     def signatures(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Per cell of ``self.geometry`` (flat, row-major): (signature uint64, zmin, zmax) [m].

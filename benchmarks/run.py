@@ -1,0 +1,461 @@
+"""The RoughSense benchmark suite (issue 6): our core next to the plain per-cell Open3D loop.
+
+    make bench                                   # = .venv/bin/python benchmarks/run.py
+    .venv/bin/python benchmarks/run.py --quick   # short version (~1-2 min)
+    .venv/bin/python benchmarks/run.py --sizes 1M,4M
+
+For each rover-like map (``benchmarks/maps.py``: 0.25M, 1M, 4M, 16M points, dense along the
+drive) two subprocesses, one after the other, single-threaded (NUMBA_NUM_THREADS=1,
+OMP_NUM_THREADS=1, ``numba.set_num_threads(1)``), so that sizes and engines do not share memory:
+
+- **roughsense**: ``LocalPredictor.set_map`` (ingest: binning + per-cell signatures), then
+  ``predict`` at each pose along the drive, the window moving one cell per update with the cache
+  warm from the previous update (the first, cold, update reported apart; several passes with the
+  cache cleared in between); a whole-map ``compute_roughness`` (batched, from raw points, coarse
+  fill included); the correction ``clip(alpha V_pc + beta)`` of the map's global grid
+  (``roughsense.correction.apply_correction`` into a preallocated layer); peak memory; the
+  agreement with the Open3D engine on a block of cells.
+- **open3d loop** (``benchmarks/baseline_open3d.py``): per update, numpy masks over the whole cloud
+  + numpy binning + ``segment_plane`` per cell (100 iterations); a whole-map pass, both with
+  Open3D's default adaptive ``probability`` and with ``probability=1.0`` (all 100 hypotheses, as
+  ours). On big maps the whole-map pass is measured on a spread subset of cells and extrapolated
+  per point (said in the note).
+
+Times are wall-clock (``perf_counter``) and, for the per-update rows, also the thread's CPU time
+(``thread_time``), which leaves out the time the process was preempted by other work on the
+machine. Ratios ("x faster") are measured in the same run. Also the IMU scoring throughput
+(``benchmarks/bench_imu.py``) and the RLS update cost (``benchmarks/bench_rls.py``).
+Results: printed, and ``benchmarks/results/bench.csv`` + ``bench.md``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import io
+import json
+import os
+import platform
+import re
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+RESULTS = HERE / "results"
+sys.path.insert(0, str(HERE))
+
+import maps  # noqa: E402
+
+CACHE = Path(os.environ.get("ROUGHSENSE_BENCH_CACHE", Path(tempfile.gettempdir()) / "roughsense-bench"))
+
+
+# ------------------------------------------------------------------------------------ helpers
+def _single_thread() -> None:
+    import numba
+
+    numba.set_num_threads(1)
+
+
+def _peak_reset() -> int:
+    """Reset the peak RSS counter (Linux clear_refs); return the current RSS [bytes]."""
+    with contextlib.suppress(OSError):
+        Path("/proc/self/clear_refs").write_text("5")
+    return _status("VmRSS")
+
+
+def _status(key: str) -> int:
+    try:
+        for line in Path("/proc/self/status").read_text().splitlines():
+            if line.startswith(key + ":"):
+                return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    import resource
+
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+
+
+def load_map(name: str, n_poses: int):
+    """The benchmark map (cached on disk under CACHE, keyed by the generator version)."""
+    n = maps.SIZES[name]
+    f = CACHE / f"map_v{maps.VERSION}_{n}.npz"
+    if f.exists():
+        with np.load(f) as z:
+            pts, path = z["points"], z["path"]
+    else:
+        path = maps.make_path(n / maps.points_per_metre(), 0)
+        pts = maps.make_points(path, n, 0)
+        CACHE.mkdir(parents=True, exist_ok=True)
+        tmp = f.with_suffix(".tmp.npz")
+        np.savez(tmp, points=pts, path=path)
+        os.replace(tmp, f)
+    # the same stretch of the drive for every size (it starts 1 m into the path)
+    return pts, maps.path_poses(path, n_poses, start=1.0)
+
+
+def _stats(a) -> dict:
+    a = np.asarray(a, float)
+    return {"median": float(np.median(a)), "p95": float(np.percentile(a, 95)), "n": int(a.size)}
+
+
+# ------------------------------------------------------------------------------------ workers
+def worker_ours(name: str, n_poses: int, passes: int, quick: bool) -> dict:
+    _single_thread()
+    import warnings
+
+    from roughsense.config import Config
+    from roughsense.correction import apply_correction
+    from roughsense.grid import GridGeometry
+    from roughsense.predictor import LocalPredictor
+    from roughsense.rls import Rls
+    from roughsense.roughness import compute_roughness
+
+    warnings.simplefilter("ignore")
+    cfg = Config()
+    pts, poses = load_map(name, n_poses)
+    # warm the compiled kernels (loaded from numba's on-disk cache) on a tiny map
+    w = LocalPredictor(cfg)
+    w.set_map(pts[:20000])
+    w.predict(*poses[0])
+    compute_roughness(pts[:20000], cfg)
+    out: dict = {"points": int(pts.shape[0])}
+    base = _peak_reset()
+    out["rss_map_mb"] = base / 2**20
+
+    # ingest: the first message, then the same cloud republished (cache kept)
+    pred = LocalPredictor(cfg)
+    t0, c0 = time.perf_counter(), time.thread_time()
+    pred.set_map(pts)
+    out["ingest_s"], out["ingest_cpu_s"] = time.perf_counter() - t0, time.thread_time() - c0
+    out["cells_rect"] = int(pred.cloud.geometry.size)
+    # per update along the drive
+    wall, cpu, cold, cold_cpu, hits, misses, npts = [], [], [], [], [], [], []
+    for _ in range(passes):
+        pred.cache.clear()
+        for i, (x, y, z) in enumerate(poses):
+            h0, m0 = pred.cache.hits, pred.cache.misses
+            t0, c0 = time.perf_counter(), time.thread_time()
+            r = pred.predict(x, y, z)
+            dt, dc = time.perf_counter() - t0, time.thread_time() - c0
+            if i == 0:
+                cold.append(dt)
+                cold_cpu.append(dc)
+                continue
+            wall.append(dt)
+            cpu.append(dc)
+            hits.append(pred.cache.hits - h0)
+            misses.append(pred.cache.misses - m0)
+            npts.append(int(r.n_points.sum()))
+    out["update"] = _stats(np.array(wall) * 1e3)
+    out["update_cpu"] = _stats(np.array(cpu) * 1e3)
+    out["update_cold"] = float(np.median(cold) * 1e3)
+    out["update_cold_cpu"] = float(np.median(cold_cpu) * 1e3)
+    out["misses_per_update"] = float(np.mean(misses))
+    out["hits_per_update"] = float(np.mean(hits))
+    out["window_points"] = float(np.mean(npts))
+    # a new message with the same cloud: the cache survives, the first update after it is warm
+    t0 = time.perf_counter()
+    pred.set_map(pts)
+    out["reingest_s"] = time.perf_counter() - t0
+    h0, m0 = pred.cache.hits, pred.cache.misses
+    t0 = time.perf_counter()
+    pred.predict(*poses[-1])
+    out["update_after_reingest_ms"] = (time.perf_counter() - t0) * 1e3
+    out["misses_after_reingest"] = pred.cache.misses - m0
+    del pred
+
+    # whole-map pass from raw points (binning + fits + coarse fill)
+    reps = 3 if pts.shape[0] <= 1_000_000 else 1
+    tw, tc = [], []
+    for _ in range(reps):
+        t0, c0 = time.perf_counter(), time.thread_time()
+        whole = compute_roughness(pts, cfg, engine="batched")
+        tw.append(time.perf_counter() - t0)
+        tc.append(time.thread_time() - c0)
+    out["whole_s"] = float(np.median(tw))
+    out["whole_cpu_s"] = float(np.median(tc))
+    # the same work as the plain loop: fine cells only, no coarse fill
+    nofill = cfg.replace(grid={"fill_from_coarse": False})
+    tw, tc = [], []
+    for _ in range(reps):
+        t0, c0 = time.perf_counter(), time.thread_time()
+        compute_roughness(pts, nofill, engine="batched")
+        tw.append(time.perf_counter() - t0)
+        tc.append(time.thread_time() - c0)
+    out["whole_nofill_s"] = float(np.median(tw))
+    out["whole_nofill_cpu_s"] = float(np.median(tc))
+    out["whole_cells_ok"] = int(whole.stats["ok"])
+    out["whole_cells_known"] = int(whole.stats["known"])
+
+    # correction of the map's global grid and of a 100 m x 100 m map at 0.25 m
+    rls = Rls(cfg.rls)
+    rls.update(0.4, 0.3)
+    for key, layer in (("correct_map", whole.v_pc.astype(np.float32)),
+                       ("correct_160k", _layer160k())):
+        buf = np.empty_like(layer)
+        ts, tr = [], []
+        for _ in range(200 if quick else 1000):
+            t0 = time.perf_counter()
+            apply_correction(layer, rls.alpha, rls.beta, buf)
+            ts.append(time.perf_counter() - t0)
+        for _ in range(50 if quick else 200):
+            t0 = time.perf_counter()
+            rls.predict(layer)
+            tr.append(time.perf_counter() - t0)
+        out[key] = _stats(np.array(ts) * 1e3)
+        out[key + "_rls_predict"] = _stats(np.array(tr) * 1e3)
+        out[key + "_cells"] = int(layer.size)
+        assert np.array_equal(buf, rls.predict(layer), equal_nan=True)
+    del whole
+    out["peak_extra_mb"] = (_status("VmHWM") - base) / 2**20
+    out["peak_rss_mb"] = _status("VmHWM") / 2**20
+
+    # agreement with the Open3D engine on a block of cells along the drive
+    res = cfg.grid.resolution
+    kx, ky = int(np.floor(poses[0][0] / res)), int(np.floor(poses[0][1] / res))
+    h = 12 if quick else 20
+    block = GridGeometry.from_keys(kx - h, ky - h, kx + h, ky + h, res)
+    a = compute_roughness(pts, cfg, geometry=block, engine="batched")
+    b = compute_roughness(pts, cfg, geometry=block, engine="open3d")
+    both = (a.status == 0) & (b.status == 0)
+    rel = np.abs(a.rmse[both] - b.rmse[both]) / b.rmse[both]
+    out["agree_median_rel"] = float(np.median(rel))
+    out["agree_p90_rel"] = float(np.percentile(rel, 90))
+    out["agree_cells"] = int(both.sum())
+    return out
+
+
+def _layer160k() -> np.ndarray:
+    rng = np.random.default_rng(0)
+    layer = rng.uniform(0, 1, (400, 400)).astype(np.float32)
+    layer[rng.random(layer.shape) < 0.3] = np.nan
+    return layer
+
+
+def worker_open3d(name: str, n_poses: int, max_cells: int) -> dict:
+    _single_thread()
+    import baseline_open3d as B
+    import open3d as o3d
+
+    from roughsense.config import Config
+
+    cfg = Config()
+    pts, poses = load_map(name, n_poses)
+    o3d.utility.random.seed(0)
+    B.window_update(pts[:20000], *poses[0], cfg)
+    base = _peak_reset()
+    out: dict = {"points": int(pts.shape[0])}
+    t0 = time.perf_counter()
+    B.bin_cells(pts, cfg.grid.resolution)
+    out["ingest_s"] = time.perf_counter() - t0
+    for tag, prob in (("default", B.O3D_DEFAULT_PROBABILITY), ("p1", 1.0)):
+        wall, cpu = [], []
+        for x, y, z in poses:
+            t0, c0 = time.perf_counter(), time.thread_time()
+            B.window_update(pts, x, y, z, cfg, prob)
+            wall.append(time.perf_counter() - t0)
+            cpu.append(time.thread_time() - c0)
+        out[f"update_{tag}"] = _stats(np.array(wall) * 1e3)
+        out[f"update_cpu_{tag}"] = _stats(np.array(cpu) * 1e3)
+        # whole map: binning of all points, then the cells (a spread subset on big maps)
+        t0, c0 = time.perf_counter(), time.thread_time()
+        spts, keys, starts = B.bin_cells(pts, cfg.grid.resolution)
+        t_bin, c_bin = time.perf_counter() - t0, time.thread_time() - c0
+        ncell = starts.size - 1
+        t0, c0 = time.perf_counter(), time.thread_time()
+        rm, _, used = B.fit_binned(o3d, spts, keys, starts, cfg, prob, max_cells=max_cells)
+        t_fit, c_fit = time.perf_counter() - t0, time.thread_time() - c0
+        frac = used / pts.shape[0]
+        out[f"whole_s_{tag}"] = t_bin + t_fit / frac
+        out[f"whole_cpu_s_{tag}"] = c_bin + c_fit / frac
+        out[f"whole_subset_{tag}"] = [int(min(ncell, max_cells)), int(ncell), float(frac)]
+        del spts
+    out["peak_extra_mb"] = (_status("VmHWM") - base) / 2**20
+    out["peak_rss_mb"] = _status("VmHWM") / 2**20
+    return out
+
+
+# ------------------------------------------------------------------------------------ driver
+def _spawn(args: list[str]) -> dict:
+    env = dict(os.environ, NUMBA_NUM_THREADS="1", OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1",
+               MKL_NUM_THREADS="1", ROUGHSENSE_PROGRESS="0")
+    p = subprocess.run([sys.executable, str(Path(__file__).resolve()), "--worker", *args], env=env,
+                       capture_output=True, text=True)
+    if p.returncode != 0:
+        raise RuntimeError(f"benchmark worker {args} failed:\n{p.stderr[-3000:]}")
+    return json.loads(p.stdout.strip().splitlines()[-1])
+
+
+def size_rows(name: str, o: dict, b: dict) -> list[dict]:
+    n = o["points"]
+    rows = []
+
+    def add(metric, unit, ours, ref=None, better="lower", note=""):
+        ratio = float("nan")
+        if ref is not None and ours and np.isfinite(ref):
+            ratio = ref / ours if better == "lower" else ours / ref
+        rows.append({"size": name, "metric": metric, "unit": unit, "roughsense": ours,
+                     "open3d_loop": float("nan") if ref is None else ref, "x_faster": ratio, "note": note})
+
+    u, uc = o["update"], o["update_cpu"]
+    bd, bp = b["update_default"], b["update_p1"]
+    note_u = (f"{u['n']} updates, window moving 1 cell each, cache warm; {o['misses_per_update']:.0f} cells "
+              f"fitted per update, {o['window_points']:.0f} points in the window; open3d loop: adaptive "
+              f"probability (p=1.0: {bp['median']:.1f} / p95 {bp['p95']:.1f} ms)")
+    add("update median (wall)", "ms", u["median"], bd["median"], note=note_u)
+    add("update p95 (wall)", "ms", u["p95"], bd["p95"], note="preemption by other processes shows here")
+    add("update median (CPU)", "ms", uc["median"], b["update_cpu_default"]["median"])
+    add("update p95 (CPU)", "ms", uc["p95"], b["update_cpu_default"]["p95"], note="target <= 2 ms at 4M")
+    add("update cold (first)", "ms", o["update_cold"], bd["median"], note="empty cache: every window cell fitted")
+    add("ingest (set_map)", "Mpts/s", n / o["ingest_s"] / 1e6, n / b["ingest_s"] / 1e6, better="higher",
+        note="ours: compiled binning + per-cell signatures; loop: numpy floor/argsort/unique binning "
+             "(the plain loop needs no ingest: it rescans the cloud every update)")
+    add("re-ingest same cloud + 1st update", "ms", o["reingest_s"] * 1e3 + o["update_after_reingest_ms"],
+        note=f"cache kept: {o['misses_after_reingest']} cells refitted")
+    sd, s1 = b["whole_subset_default"], b["whole_subset_p1"]
+    ext = f" (open3d: {sd[0]} of {sd[1]} cells, extrapolated per point)" if sd[0] < sd[1] else ""
+    add("whole map vs adaptive o3d", "Mpts/s", n / o["whole_nofill_s"] / 1e6, n / b["whole_s_default"] / 1e6,
+        better="higher", note=f"from raw points, per-cell RMSE of the {o['whole_cells_ok']} cells with >= "
+                              f"min_points (the loop's work: no coarse fill){ext}")
+    add("whole map vs o3d p=1.0", "Mpts/s", n / o["whole_nofill_s"] / 1e6, n / b["whole_s_p1"] / 1e6,
+        better="higher", note="same number of RANSAC hypotheses (100) per cell" + (ext if s1[0] < s1[1] else ""))
+    add("whole map (CPU) vs adaptive o3d", "Mpts/s", n / o["whole_nofill_cpu_s"] / 1e6,
+        n / b["whole_cpu_s_default"] / 1e6, better="higher", note="thread CPU time (leaves out preemption)")
+    add("whole map (CPU) vs o3d p=1.0", "Mpts/s", n / o["whole_nofill_cpu_s"] / 1e6, n / b["whole_cpu_s_p1"] / 1e6,
+        better="higher", note="thread CPU time, same number of hypotheses")
+    add("whole map with coarse fill", "Mpts/s", n / o["whole_s"] / 1e6,
+        note=f"the default map: {o['whole_cells_known']} cells known (CPU: {n / o['whole_cpu_s'] / 1e6:.2f} Mpts/s)")
+    c = o["correct_map"]
+    add("correct global map", "ms", c["median"], o["correct_map_rls_predict"]["median"],
+        note=f"{o['correct_map_cells']} cells, apply_correction (p95 {c['p95']:.3f} ms); "
+             f"reference column: Rls.predict (allocating)")
+    add("peak memory (extra)", "MB", o["peak_extra_mb"], b["peak_extra_mb"],
+        note=f"above the loaded map ({o['rss_map_mb']:.0f} MB RSS); peak RSS ours {o['peak_rss_mb']:.0f} MB, "
+             f"loop {b['peak_rss_mb']:.0f} MB")
+    add("agreement with open3d engine", "median rel. RMSE diff", o["agree_median_rel"],
+        note=f"{o['agree_cells']} cells around the drive (target <= 0.05); p90 {o['agree_p90_rel']:.3f}")
+    return rows
+
+
+def extra_rows(quick: bool, o_first: dict | None) -> list[dict]:
+    rows = []
+    if o_first is not None:
+        c = o_first["correct_160k"]
+        rows.append({"size": "-", "metric": "correct 100 m x 100 m map (160,000 cells)", "unit": "ms",
+                     "roughsense": c["median"], "open3d_loop": o_first["correct_160k_rls_predict"]["median"],
+                     "x_faster": o_first["correct_160k_rls_predict"]["median"] / c["median"],
+                     "note": f"apply_correction p95 {c['p95']:.3f} ms (target <= 1 ms); reference: Rls.predict"})
+    try:
+        import bench_imu
+
+        for r in bench_imu.run(quick):
+            rows.append({"size": "-", "metric": f"IMU: {r['case']}", "unit": "us/sample",
+                         "roughsense": r["us_per_sample"], "open3d_loop": float("nan"), "x_faster": float("nan"),
+                         "note": f"{r['x_realtime']}x real time at 200 Hz; {r['note']}".strip("; ")})
+    except Exception as e:  # the IMU benchmark belongs to another module: report, do not fail
+        rows.append({"size": "-", "metric": "IMU scoring", "unit": "-", "roughsense": float("nan"),
+                     "open3d_loop": float("nan"), "x_faster": float("nan"), "note": f"bench_imu failed: {e}"})
+    try:
+        import bench_rls
+
+        buf = io.StringIO()
+        with contextlib.redirect_stdout(buf):
+            bench_rls.main(20_000 if quick else 100_000)
+        txt = buf.getvalue()
+        ours = float(re.search(r"roughsense\.rls.*?:\s*([\d.]+) us/update", txt).group(1))
+        ref = float(re.search(r"numpy 2x2 reference\):\s*([\d.]+) us/update", txt).group(1))
+        rows.append({"size": "-", "metric": "RLS update", "unit": "us", "roughsense": ours, "open3d_loop": ref,
+                     "x_faster": ref / ours, "note": "reference column: plain numpy 2x2 implementation"})
+    except Exception as e:
+        rows.append({"size": "-", "metric": "RLS update", "unit": "-", "roughsense": float("nan"),
+                     "open3d_loop": float("nan"), "x_faster": float("nan"), "note": f"bench_rls failed: {e}"})
+    return rows
+
+
+def _fmt(v) -> str:
+    if isinstance(v, str):
+        return v
+    if v is None or not np.isfinite(v):
+        return "-"
+    a = abs(v)
+    return f"{v:.3g}" if a < 100 else f"{v:.0f}"
+
+
+def write_tables(rows: list[dict], header: str) -> tuple[Path, Path]:
+    import pandas as pd
+
+    from roughsense.io.atomic import atomic_write_text
+
+    df = pd.DataFrame(rows, columns=["size", "metric", "unit", "roughsense", "open3d_loop", "x_faster", "note"])
+    csv = atomic_write_text(RESULTS / "bench.csv", "".join(f"# {h}\n" for h in header.splitlines())
+                            + df.to_csv(index=False))
+    lines = [f"> {h}  " for h in header.splitlines()] + [""]
+    lines.append("| size | metric | unit | roughsense | plain Open3D loop | x faster | note |")
+    lines.append("|---|---|---|---:|---:|---:|---|")
+    for r in rows:
+        lines.append(f"| {r['size']} | {r['metric']} | {r['unit']} | {_fmt(r['roughsense'])} | "
+                     f"{_fmt(r['open3d_loop'])} | {_fmt(r['x_faster'])} | {r['note']} |")
+    md = atomic_write_text(RESULTS / "bench.md", "\n".join(lines) + "\n")
+    return csv, md
+
+
+def print_table(rows: list[dict]) -> None:
+    print(f"{'size':5s} {'metric':42s} {'unit':12s} {'roughsense':>11s} {'o3d loop':>10s} {'x faster':>9s}")
+    for r in rows:
+        print(f"{r['size']:5s} {r['metric'][:42]:42s} {r['unit'][:12]:12s} {_fmt(r['roughsense']):>11s} "
+              f"{_fmt(r['open3d_loop']):>10s} {_fmt(r['x_faster']):>9s}")
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="short version: 0.25M-4M, 30 poses, one pass, "
+                                                         "small Open3D subsets")
+    ap.add_argument("--sizes", default=None, help=f"comma-separated map sizes among {', '.join(maps.SIZES)}")
+    ap.add_argument("--poses", type=int, default=None, help="poses along the drive (>= 30; default 40, quick 30)")
+    ap.add_argument("--worker", nargs="+", help=argparse.SUPPRESS)
+    args = ap.parse_args(argv)
+    if args.worker:
+        kind, name, n_poses, extra, quick = args.worker
+        if kind == "ours":
+            res = worker_ours(name, int(n_poses), int(extra), quick == "1")
+        else:
+            res = worker_open3d(name, int(n_poses), int(extra))
+        print(json.dumps(res))
+        return 0
+    sizes = (args.sizes.split(",") if args.sizes else (["0.25M", "1M", "4M"] if args.quick else list(maps.SIZES)))
+    bad = [s for s in sizes if s not in maps.SIZES]
+    if bad:
+        ap.error(f"unknown size(s) {', '.join(bad)}: expected some of {', '.join(maps.SIZES)}")
+    n_poses = args.poses or (30 if args.quick else 40)
+    passes = 1 if args.quick else 3
+    max_cells = 3000 if args.quick else 20000
+    q = "1" if args.quick else "0"
+    t_start = time.perf_counter()
+    rows, first = [], None
+    for name in sizes:
+        print(f"[{time.perf_counter() - t_start:6.0f} s] {name}: roughsense ...", file=sys.stderr, flush=True)
+        o = _spawn(["ours", name, str(n_poses), str(passes), q])
+        print(f"[{time.perf_counter() - t_start:6.0f} s] {name}: open3d loop ...", file=sys.stderr, flush=True)
+        b = _spawn(["open3d", name, str(n_poses), str(max_cells), q])
+        first = first or o
+        rows += size_rows(name, o, b)
+    rows += extra_rows(args.quick, first)
+    header = (f"roughsense benchmarks ({'quick' if args.quick else 'full'}), {time.strftime('%Y-%m-%d %H:%M')}, "
+              f"{platform.processor() or platform.machine()}, {os.cpu_count()} CPUs, python "
+              f"{sys.version.split()[0]}, single-threaded; load average at the end "
+              f"{', '.join(f'{v:.1f}' for v in os.getloadavg())}\n"
+              "times: medians (p95 where said); 'x faster' = open3d loop / roughsense (times) or "
+              "roughsense / open3d loop (throughputs), measured in this run")
+    print_table(rows)
+    csv, md = write_tables(rows, header)
+    print(f"wrote {csv} and {md} in {time.perf_counter() - t_start:.0f} s", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
