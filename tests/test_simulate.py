@@ -150,7 +150,7 @@ def test_lidar_on_a_plane_noise_and_field_of_view():
     sc = LidarScanner(terr, LidarParams(rays_per_scan=20000, range_sigma=0.02))
     o = np.array([[3.0, 1.0, a * 3 + b * 1 + 0.3]])
     R = np.eye(3)[None]
-    d = sc.directions(0, np.array([0.3, 0.7]))
+    d = sc.directions(0, 0.3)
     el = np.degrees(np.arcsin(d[:, 2]))
     assert el.min() >= -7.0 and el.max() <= 52.0 and el.min() < -6.9 and el.max() > 51.9
     t = sc.cast(o, R, [d])[0]
@@ -377,12 +377,18 @@ def test_write_run_ros2_bag_and_truth(tmp_path, small_run):
     assert desc["grid"]["index0"] == list(small_run.truth.index0)
 
 
-def test_write_run_ros1(tmp_path, small_run):
+@pytest.mark.parametrize("fmt", ["ros1", "ros2-mcap"])
+def test_write_run_other_formats(tmp_path, small_run, fmt):
     from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
 
-    paths = write_run(small_run, tmp_path / "sim1", fmt="ros1", stationary_seconds=None)
-    assert paths["bag"].suffix == ".bag" and "stationary_bag" not in paths
-    with AnyReader([paths["bag"]]) as r:
+    paths = write_run(small_run, tmp_path / "sim1", fmt=fmt, stationary_seconds=None)
+    assert "stationary_bag" not in paths
+    if fmt == "ros1":
+        assert paths["bag"].suffix == ".bag" and paths["bag"].is_file()
+    else:
+        assert list(paths["bag"].glob("*.mcap"))
+    with AnyReader([paths["bag"]], default_typestore=get_typestore(Stores.ROS2_HUMBLE)) as r:
         assert {c.topic for c in r.connections} >= {"/livox/imu", "/cloud_map", "/tf", "/cmd_vel"}
 
 

@@ -107,19 +107,35 @@ class LidarScanner:
             self.scene.add_triangles(o3d.core.Tensor(np.asarray(Vm, np.float32)),
                                      o3d.core.Tensor(np.asarray(Tm, np.uint32)))
         n = self.params.rays_per_scan
-        # R2 low-discrepancy sequence (Roberts): well spread points in the unit square
+        # R2 low-discrepancy sequence (Roberts): well spread points in the unit square; PATTERNS
+        # elevation-shifted copies are combined with a random azimuth rotation per scan
         g = 1.32471795724474602596
         i = np.arange(1, n + 1, dtype=np.float64)
         self._base = np.column_stack([np.mod(i / g, 1.0), np.mod(i / (g * g), 1.0)])
+        self._sets: dict[int, np.ndarray] = {}
 
-    def directions(self, scan_index: int, shift: np.ndarray | None = None) -> np.ndarray:
-        """Unit ray directions (n, 3) in the sensor frame of scan ``scan_index``."""
-        u = self._base if shift is None else np.mod(self._base + shift, 1.0)
-        lo, hi = np.radians(self.params.elevation_deg)
-        az = 2 * math.pi * u[:, 0]
-        el = lo + (hi - lo) * u[:, 1]
-        ce = np.cos(el)
-        return np.column_stack([ce * np.cos(az), ce * np.sin(az), np.sin(el)])
+    PATTERNS = 16
+
+    def _pattern(self, k: int) -> np.ndarray:
+        k = k % self.PATTERNS
+        if k not in self._sets:
+            lo, hi = np.radians(self.params.elevation_deg)
+            az = 2 * math.pi * self._base[:, 0]
+            el = lo + (hi - lo) * np.mod(self._base[:, 1] + k * 0.6180339887498949, 1.0)
+            ce = np.cos(el)
+            self._sets[k] = np.column_stack([ce * np.cos(az), ce * np.sin(az), np.sin(el)])
+        return self._sets[k]
+
+    def directions(self, scan_index: int, azimuth: float = 0.0) -> np.ndarray:
+        """Unit ray directions (n, 3) in the sensor frame of scan ``scan_index``, the pattern
+        rotated by ``azimuth`` [rad] about the sensor's z axis."""
+        d = self._pattern(scan_index)
+        c, s = math.cos(azimuth), math.sin(azimuth)
+        return np.column_stack([c * d[:, 0] - s * d[:, 1], s * d[:, 0] + c * d[:, 1], d[:, 2]])
+
+    def cast_batch(self, rays: np.ndarray) -> np.ndarray:
+        """Hit distances (inf: no hit) of rays (..., 6) = origin, unit direction (float32)."""
+        return self.scene.cast_rays(self._o3d.core.Tensor(np.ascontiguousarray(rays, np.float32)))["t_hit"].numpy()
 
     def cast(self, origins: np.ndarray, rotations: np.ndarray, dirs: list[np.ndarray]) -> list[np.ndarray]:
         """True hit ranges [m] (inf: no hit) of many scans at once: origins (k, 3), rotations (k, 3, 3)."""
@@ -253,7 +269,7 @@ def simulate_map(scanner: LidarScanner, truth: PoseTrack, drift: Drift, t_start:
     p = scanner.params
     n_scans = int(math.floor((t_end - t_start) * p.rate + 1e-9)) + 1
     times = t_start + np.arange(n_scans) / p.rate
-    shifts = rng.random((n_scans, 2))
+    azimuths = rng.uniform(0.0, 2 * math.pi, n_scans)
     noise_seed = rng.integers(0, 2**63 - 1)
     jit_p = rng.standard_normal((n_scans, 3)) * p.jitter_pos
     jit_a = rng.standard_normal((n_scans, 3)) * math.radians(p.jitter_ang_deg)
@@ -265,25 +281,29 @@ def simulate_map(scanner: LidarScanner, truth: PoseTrack, drift: Drift, t_start:
     n_raw = 0
     pending: list[np.ndarray] = []
     lo, hi = p.range_m
+    hi = min(hi, p.map_max_range)
+    n = p.rays_per_scan
     for b0 in range(0, n_scans, batch):
         idx = np.arange(b0, min(b0 + batch, n_scans))
         tb = times[idx]
         pos, R = truth.at(tb)
-        origins = pos + np.einsum("kij,j->ki", R, mount)
-        dirs = [scanner.directions(int(i), shifts[i]) for i in idx]
-        ranges = scanner.cast(origins, R, dirs)
+        Ds = np.stack([scanner.directions(int(i), float(azimuths[i])) for i in idx])  # sensor (= base axes) frame
+        rays = np.empty((len(idx), n, 6), np.float32)
+        rays[..., :3] = (pos + np.einsum("kij,j->ki", R, mount))[:, None, :]
+        rays[..., 3:] = np.matmul(Ds, np.swapaxes(R, 1, 2))
+        t = scanner.cast_batch(rays).astype(np.float64)
+        noise = np.stack([np.random.default_rng([noise_seed, int(i)]).standard_normal(n) for i in idx])
+        tn = t + noise * p.range_sigma
         dp, da = drift.at(tb)
         epos, eR = estimated(pos, R, dp + jit_p[idx], da + jit_a[idx])
+        ok = np.isfinite(t) & (tn >= lo) & (tn <= hi)
+        z_cull = epos[:, 2] + (eR @ mount)[:, 2] + p.map_max_height   # ceiling culling above the sensor
         for j, i in enumerate(idx):
-            t = ranges[j]
-            nrng = np.random.default_rng([noise_seed, int(i)])
-            tn = t + nrng.standard_normal(len(t)) * p.range_sigma
-            ok = np.isfinite(t) & (tn >= lo) & (tn <= hi) & (tn <= p.map_max_range)
-            ps = mount + tn[ok, None] * dirs[j][ok]
-            pm = ps @ eR[j].T + epos[j]
-            pm = pm[pm[:, 2] <= epos[j, 2] + (eR[j] @ mount)[2] + p.map_max_height]
-            pending.append(pm)
-            n_raw += len(pm)
+            ps = mount + tn[j, ok[j], None] * Ds[j, ok[j]]
+            sel = ps @ eR[j].T + epos[j]
+            sel = sel[sel[:, 2] <= z_cull[j]]
+            pending.append(sel)
+            n_raw += len(sel)
             if last_pub_xy is None:
                 last_pub_xy = pos[j, :2].copy()
             moved = float(np.hypot(*(pos[j, :2] - last_pub_xy)))

@@ -76,7 +76,7 @@ def _quat_from_matrix(R: np.ndarray) -> np.ndarray:
 
 
 def simulate_run(terrain: str | Terrain = "lunalab", speed: float = 0.3, seed: int = 0,
-                 duration: float | None = None, lidar_rays: int = 20000, progress: bool | None = True,
+                 duration: float | None = None, lidar_rays: int = 20000, progress: bool | None = None,
                  max_duration: float = 120.0, pose_rate: float = 30.0, cmd_rate: float = 10.0,
                  rover: RoverParams | None = None, lidar: LidarParams | None = None,
                  path_length: float = 22.0, lidar_enabled: bool = True) -> SimRun:
@@ -86,6 +86,10 @@ def simulate_run(terrain: str | Terrain = "lunalab", speed: float = 0.3, seed: i
     :class:`Terrain`. ``duration`` [s] caps the run (default: the whole path, but at most
     ``max_duration``); the rover always comes to rest before the end. ``lidar_rays`` rays per
     0.1 s scan (the MID-360 gives 20 000). ``lidar_enabled=False`` skips the LiDAR (IMU only).
+    ``progress``: a bar over the scans on stderr (None: when stderr is a terminal).
+
+    Cost (2 cores, 20 000 rays): lunalab / lakeshore at 0.3 m/s (80 s, 23 m) about 10-15 s, the
+    mine (every ray returns) about twice that; ``write_run`` adds a few seconds.
     """
     from .. import progress as prog
 
