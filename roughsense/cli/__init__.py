@@ -25,6 +25,8 @@ COMMANDS: dict[str, str] = {
     "evaluate": "roughsense.cli.evaluate_cmd",
     "calibrate": "roughsense.cli.calibrate_cmd",
     "demo": "roughsense.cli.demo_cmd",
+    "view": "roughsense.cli.view_cmd",
+    "export": "roughsense.cli.export_cmd",
 }
 
 
