@@ -215,6 +215,18 @@ def test_map_cloud_lies_on_the_terrain(small_run):
     assert len(np.unique(k, axis=0)) == len(cloud)
 
 
+def test_published_poses_carry_a_small_localisation_error(small_run):
+    tp = small_run.true_poses
+    est = np.array([[p.x, p.y, p.z, p.yaw] for p in small_run.poses])
+    assert np.allclose([p.t for p in small_run.poses], tp[:, 0])
+    err_xy = np.hypot(est[:, 0] - tp[:, 1], est[:, 1] - tp[:, 2])
+    err_yaw = np.degrees(np.abs(np.angle(np.exp(1j * (est[:, 3] - tp[:, 6])))))
+    # drift of a few mm (std 8 mm per axis, anchored at the start) plus 2 mm jitter: not zero, not large
+    assert 0.0005 < np.median(err_xy) < 0.03 and err_xy.max() < 0.06
+    assert err_yaw.max() < 0.5
+    assert np.abs(est[:, 2] - tp[:, 3]).max() < 0.03
+
+
 def test_voxel_map_equals_batch_centroids():
     rng = np.random.default_rng(0)
     pts = rng.uniform(-0.1, 0.1, (5000, 3))

@@ -88,8 +88,9 @@ def simulate_run(terrain: str | Terrain = "lunalab", speed: float = 0.3, seed: i
     0.1 s scan (the MID-360 gives 20 000). ``lidar_enabled=False`` skips the LiDAR (IMU only).
     ``progress``: a bar over the scans on stderr (None: when stderr is a terminal).
 
-    Cost (2 cores, 20 000 rays): lunalab / lakeshore at 0.3 m/s (80 s, 23 m) about 10-15 s, the
-    mine (every ray returns) about twice that; ``write_run`` adds a few seconds.
+    Cost (2 shared cores, 20 000 rays, benchmarks/bench_simulate.py): lunalab / lakeshore at
+    0.3 m/s (80 s, 23 m) about 11 s, the mine (every ray returns) about 18 s; ``write_run`` adds
+    1-3 s (bags of 80-380 MB: the whole map is republished every 2 s, as RTAB-Map does).
     """
     from .. import progress as prog
 
