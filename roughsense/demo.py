@@ -26,7 +26,6 @@ from .io.atomic import atomic_write_text
 
 #: The paper's overall mean errors (point cloud only -> corrected) and improvement, for reference.
 PAPER = {"lunalab": (0.091, 0.049, 46), "lakeshore": (0.169, 0.045, 73), "mine": (0.109, 0.082, 25)}
-DEMO_CONFIG = Path(__file__).resolve().parent / "data" / "demo.yaml"
 
 
 @dataclass
@@ -38,9 +37,10 @@ class DemoResult:
 
 
 def demo_config(path: str | os.PathLike | None = None) -> Config:
-    """The demo's config: the simulated Leo Rover's calibration (``roughsense/data/demo.yaml``),
-    or the user's file."""
-    return load_config(path or DEMO_CONFIG)
+    """The demo's config: the package defaults (the paper's settings; normalisation maxima fixed
+    before any run was simulated, i.e. not calibrated to the simulated rover — the situation the
+    online correction is for), or the user's file."""
+    return load_config(path)
 
 
 def truth_agreement(costmap, truth, max_distance: float | None = None, path_xy=None) -> dict:

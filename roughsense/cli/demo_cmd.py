@@ -18,7 +18,7 @@ def add_arguments(p):
     p.add_argument("--speed", type=float, nargs="+", default=[0.3], metavar="V",
                    help="commanded speed(s) [m/s] (paper: 0.1 0.3 0.5)")
     p.add_argument("--seed", type=int, default=0, help="simulation seed")
-    p.add_argument("--config", metavar="FILE", help="config file (default: the simulated rover's calibration)")
+    p.add_argument("--config", metavar="FILE", help="config file of overrides (default: the package defaults)")
     p.add_argument("--format", choices=("ros2", "ros2-mcap", "ros1"), default="ros2", help="bag format to write")
 
 
