@@ -53,6 +53,8 @@ rls:  # Online correction V_corrected = alpha * V_pc + beta by recursive least s
   p0: 10.0  # [-] initial covariance P = p0 * I
   denom_floor: 1.0e-06  # [-] floor of the gain denominator lambda + x^T P x
   gate: 0.5  # [score] skip an update whose |V_imu - x^T theta| exceeds this (residual gating)
+  gate_sigmas: 4.0  # [sigma] innovation gate: also skip only beyond this many expected residual std (0: fixed gate)
+  gate_sigma0: 0.1  # [score] residual std assumed before any observation (innovation gate)
   gate_patience: 10  # [updates] after this many consecutive gated residuals the change is taken as real: P is reset to p0 * I and the update is accepted (0 disables gating)
   alpha_bounds: [0.0, 5.0]  # [-] alpha is clipped to [low, high]
   beta_bounds: [-1.0, 1.0]  # [-] beta is clipped to [low, high]

@@ -178,6 +178,9 @@ class RlsConfig:
     denom_floor: float = setting(1e-6, "-", "floor of the gain denominator lambda + x^T P x", positive)
     gate: float = setting(0.5, "score", "skip an update whose |V_imu - x^T theta| exceeds this (residual gating)",
                           positive)
+    gate_sigmas: float = setting(4.0, "sigma", "innovation gate: also skip only beyond this many expected residual "
+                                 "std (0: fixed gate)", non_negative)
+    gate_sigma0: float = setting(0.1, "score", "residual std assumed before any observation (innovation gate)", positive)
     gate_patience: int = setting(
         10, "updates", "after this many consecutive gated residuals the change is taken as real: P is reset to "
         "p0 * I and the update is accepted (0 disables gating)", int_at_least(0))

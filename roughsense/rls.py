@@ -15,8 +15,14 @@ Safeguards (the paper names them; the rules are ours and documented here):
 
 - **Denominator floor** — the gain denominator is ``max(λ + xᵀPx, denom_floor)``. With P
   symmetric positive definite it is ≥ λ anyway; the floor only matters if P went bad.
-- **Residual gating** — an update whose prior residual ``|V_imu − xᵀθ|`` exceeds ``gate`` is
-  skipped (θ and P untouched). A *persistent* change must still be followed, so gated residuals
+- **Residual gating** — an update whose prior residual ``|V_imu − xᵀθ|`` exceeds the gate is
+  skipped (θ and P untouched). The gate is an innovation test: ``max(gate, gate_sigmas · σ_r)``
+  with ``σ_r² = s² (1 + xᵀPx)`` the residual variance the model expects — ``s²`` the running mean
+  of accepted squared residuals (starting from ``gate_sigma0²``, then forgetting like the
+  parameters), ``xᵀPx`` the parameter uncertainty along ``x``. While θ is still uncertain (start
+  of a run, after a reset) or the observations are noisy, large residuals are information, not
+  outliers, and are used; once θ is well determined only residuals far outside the observed
+  noise are skipped. ``gate_sigmas = 0`` gives a fixed gate of ``gate``. A *persistent* change must still be followed, so gated residuals
   are counted: the ``gate_patience``-th consecutive gated residual is taken as evidence of a real
   change of the terrain–rover response; P is then reset to ``p0 I`` (the old regime is forgotten)
   and that update is accepted, which brings θ close to the new regime in a few updates. Any
@@ -111,6 +117,7 @@ class Rls:
         p0 = float(c.p0)
         self._p00, self._p01, self._p10, self._p11 = p0, 0.0, 0.0, p0
         self._run_gated = 0
+        self._s2 = float(c.gate_sigma0) ** 2  # running residual variance for the innovation gate
         self.n_updates = 0      #: accepted updates
         self.n_gated = 0        #: skipped (gated) observations
         self.n_nonfinite = 0    #: observations with a non-finite V_pc or V_imu
@@ -140,7 +147,7 @@ class Rls:
         """JSON-serialisable state: θ, P, counters (not the config)."""
         return {"theta": [self._a, self._b], "P": self.P.tolist(), "n_updates": self.n_updates,
                 "n_gated": self.n_gated, "n_nonfinite": self.n_nonfinite, "n_resets": self.n_resets,
-                "run_gated": self._run_gated}
+                "run_gated": self._run_gated, "s2": self._s2}
 
     @classmethod
     def from_state(cls, cfg: RlsConfig, state: dict) -> Rls:
@@ -158,7 +165,17 @@ class Rls:
         for k in ("n_updates", "n_gated", "n_nonfinite", "n_resets"):
             setattr(r, k, int(state.get(k, 0)))
         r._run_gated = int(state.get("run_gated", 0))
+        r._s2 = float(state.get("s2", r._s2))
         return r
+
+    def gate_for(self, v_pc: float) -> float:
+        """The residual gate [score] for an observation with prediction ``v_pc`` (see the module doc)."""
+        c = self.cfg
+        if c.gate_sigmas <= 0:
+            return float(c.gate)
+        v = float(v_pc)
+        xpx = v * (self._p00 * v + self._p01) + (self._p10 * v + self._p11)
+        return max(float(c.gate), c.gate_sigmas * math.sqrt(max(self._s2, 0.0) * (1.0 + max(xpx, 0.0))))
 
     # ---------------------------------------------------------------- update
     def update(self, v_pc: float, v_imu: float) -> RlsStep:
@@ -176,7 +193,7 @@ class Rls:
         events: list[str] = []
         reason = "updated"
         gated = False
-        if c.gate_patience > 0 and abs(r) > c.gate:
+        if c.gate_patience > 0 and abs(r) > self.gate_for(v):
             gated = True
             self._run_gated += 1
             if self._run_gated < c.gate_patience:
@@ -237,6 +254,8 @@ class Rls:
         self._a, self._b = a, b
         self._p00, self._p01, self._p10, self._p11 = p00, p01, p10, p11
         self.n_updates += 1
+        w = max(1.0 / (self.n_updates + 1), 1.0 - lam)
+        self._s2 += w * (r * r - self._s2)
         return RlsStep(True, gated, r, a, b, np.array([[p00, p01], [p10, p11]]), reason, tuple(events), v, y)
 
     # ---------------------------------------------------------------- correction

@@ -222,3 +222,25 @@ def test_state_roundtrip_continues_identically():
         Rls.from_state(RlsConfig(), {"P": [[1, 0], [0, 1]]})
     with pytest.raises(ConfigError, match="2x2"):
         Rls.from_state(RlsConfig(), {"theta": [1, 0], "P": [1, 0]})
+
+
+def test_innovation_gate_uses_early_large_residuals_and_gates_late_outliers():
+    cfg = RlsConfig()
+    rls = Rls(cfg)
+    # start: P = p0 I, so a residual of 0.6 at V_pc = 0.2 is expected (parameter uncertainty)
+    assert rls.gate_for(0.2) > 0.6
+    s = rls.update(0.2, 0.8)
+    assert s.accepted and not s.gated
+    rng = np.random.default_rng(1)
+    for _ in range(400):  # converge on V_imu = 0.5 V_pc + 0.2 with noise 0.02
+        v = rng.uniform(0, 1)
+        rls.update(v, 0.5 * v + 0.2 + rng.normal(0, 0.02))
+    # now the expected residual is small: the gate falls back to its floor, an outlier is skipped
+    assert rls.gate_for(0.5) == pytest.approx(cfg.gate)
+    before = rls.theta
+    s = rls.update(0.5, 0.45 + 0.7)
+    assert s.gated and not s.accepted
+    np.testing.assert_array_equal(rls.theta, before)
+    # with the adaptive part off the same early residual is gated by the fixed gate
+    fixed = Rls(RlsConfig(gate_sigmas=0.0, gate=0.5))
+    assert fixed.update(0.2, 0.8).gated
