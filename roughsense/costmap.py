@@ -5,7 +5,9 @@ Layers used across the toolkit (a cost map holds any subset; all are float32, Na
 - ``v_pc`` / ``v_pc_raw`` — predicted vibration, normalised [0, 1] / RMSE [m]
 - ``v_imu`` / ``v_imu_raw`` — observed vibration, normalised / raw [1/s]
 - ``v_corrected`` — alpha * V_pc + beta with the latest RLS parameters
-- ``observed`` — 1 where the rover has observed the cell, else 0
+- ``observed`` — 1 where the rover has observed the cell, else unknown
+- ``alpha`` / ``beta`` — the RLS parameters right after the cell's observation (observed cells)
+- ``n_samples`` — IMU samples used for the cell's observation
 - ``n_points``, ``inlier_ratio``, ``slope_deg``, ``normal_x/y/z``, ``z`` (plane height at the
   cell centre [m]), ``status`` (0 ok, 1 empty, 2 sparse, 3 degenerate), ``filled`` (1 = from the
   coarser cell)

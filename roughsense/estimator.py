@@ -35,7 +35,7 @@ from .rls import Rls
 from .vibration import ImuScorer, observe_cell
 
 GLOBAL_LAYERS = ("v_pc", "v_pc_raw", "v_imu", "v_imu_raw", "v_corrected", "observed", "n_points", "z",
-                 "slope_deg", "inlier_ratio", "filled", "n_samples")
+                 "slope_deg", "inlier_ratio", "filled", "n_samples", "alpha", "beta")
 BLOCKS = ("prediction", "observation", "correction", "map_update")
 
 
@@ -216,9 +216,10 @@ class Estimator:
             lm = CostMap(local.geometry, {k: lay[k] for k in ("v_pc", "v_pc_raw", "n_points", "z", "slope_deg",
                                                               "inlier_ratio", "filled")})
             cm = cm.merge(lm, margin_cells=4 * int(round(cfg.grid.window / res)))
-        if obs is not None:
+        if obs is not None:  # alpha, beta: the parameters right after this cell's observation
             cm = _set_cell(cm, left, {"v_imu": obs.value, "v_imu_raw": obs.value_raw, "observed": 1.0,
-                                      "n_samples": float(obs.n_samples)})
+                                      "n_samples": float(obs.n_samples), "alpha": self.rls.alpha,
+                                      "beta": self.rls.beta})
         self.costmap = cm
         tm["map_update"] = (time.perf_counter() - t0) * 1e6
         # the correction applied to every known cell (timed with the correction block)

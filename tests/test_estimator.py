@@ -110,3 +110,15 @@ def test_no_cloud_no_update():
     assert est.updates == []
     est.feed(CloudMap(10.0, make_map(0)))
     assert len(est.updates) == 1 and np.isfinite(est.costmap["v_pc"]).sum() > 100
+
+
+def test_observed_layers(run_est):
+    cm = run_est.costmap
+    obs = cm["observed"] == 1
+    assert obs.sum() == sum(1 for u in run_est.updates if np.isfinite(u.v_imu))
+    assert np.isfinite(cm["v_imu"][obs]).all() and np.isnan(cm["v_imu"][~obs]).all()
+    np.testing.assert_allclose(cm["v_imu"][obs], np.clip(cm["v_imu_raw"][obs] / Config().imu.imu_max, 0, 1), rtol=1e-6)
+    last = run_est.updates[-1]
+    r, c = last.left_ky - cm.geometry.index0[1], last.left_kx - cm.geometry.index0[0]
+    assert cm["alpha"][r, c] == pytest.approx(last.alpha) and cm["beta"][r, c] == pytest.approx(last.beta)
+    assert (cm["n_samples"][obs] >= Config().estimator.min_samples).all()
