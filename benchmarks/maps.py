@@ -4,8 +4,12 @@ A rover drives a smooth meandering path; its LiDAR accumulates a map that is den
 and thins out with the distance ``d`` to it, like a scanner's footprint: the areal density is
 ``rho0 / (1 + (d / a)^2)`` points/m² (``rho0`` = 3000 /m², ``a`` = 2.5 m: ~1200 /m² at 3 m,
 ~170 /m² at 10 m, ~30 /m² at the 25 m range limit), so the number of points per metre of path is
-fixed and a bigger map is a longer drive (0.25M points ≈ 11 m of path, 16M ≈ 720 m). Where the path
-crosses itself the density adds up, as in a real accumulated map.
+fixed and a bigger map is a longer drive (0.25M points ≈ 11 m of path, 16M ≈ 720 m). The drive
+meanders (its heading is a sum of three sines) but does not come back on itself, so that the
+window along the first metres of the drive — where the benchmark's poses are, for every size —
+holds the same density in every map: what changes with the size is only the map around it. The
+points are listed in drive order (as an accumulated map lists its scans), each point spread
+laterally up to 25 m.
 
 The terrain: large-scale slopes (sines, ±0.5 m), patches of 2 m with smooth / gravel / rough
 micro-relief (Gaussian z noise of 4, 10 or 25 mm), rocks (a spherical cap of 5–30 cm radius in a
@@ -32,7 +36,7 @@ A = 2.5             # m, distance at which the density halves
 RANGE = 25.0        # m, farthest point from the path
 DS = 0.05           # m, path polyline step
 SIZES = {"0.25M": 250_000, "1M": 1_000_000, "4M": 4_000_000, "16M": 16_000_000}
-VERSION = 1         # bump when the generator changes (benchmark caches are keyed by it)
+VERSION = 2         # bump when the generator changes (benchmark caches are keyed by it)
 
 _M1 = np.uint64(0xBF58476D1CE4E5B9)
 _M2 = np.uint64(0x94D049BB133111EB)
@@ -71,7 +75,7 @@ def make_path(length: float, seed: int = 0) -> np.ndarray:
     amp = rng.uniform(0.4, 0.9, 3)
     wl = rng.uniform([9.0, 23.0, 61.0], [15.0, 37.0, 97.0])
     ph = rng.uniform(0, 2 * np.pi, 3)
-    heading = sum(amp[i] * np.sin(2 * np.pi * s / wl[i] + ph[i]) for i in range(3)) + s / 90.0
+    heading = sum(amp[i] * np.sin(2 * np.pi * s / wl[i] + ph[i]) for i in range(3))
     xy = np.zeros((n, 2))
     xy[1:, 0] = np.cumsum(np.cos(heading[:-1]) * DS)
     xy[1:, 1] = np.cumsum(np.sin(heading[:-1]) * DS)
@@ -113,11 +117,13 @@ def make_points(path: np.ndarray, n: int, seed: int = 0, chunk: int = 1 << 21) -
     normal = np.c_[-tang[:, 1], tang[:, 0]]
     out = np.empty((n, 3))
     tmax = math.atan(RANGE / A)
+    nseg = seg.shape[0]
     for k, a in enumerate(range(0, n, chunk)):
         b = min(n, a + chunk)
         m = b - a
         rng = np.random.default_rng([seed, 2, k])
-        t = rng.uniform(0.0, seg.shape[0], m)
+        # chunk k covers its share of the drive, in drive order (as scans accumulate)
+        t = np.sort(rng.uniform(a / n * nseg, b / n * nseg, m))
         i = t.astype(np.int64)
         f = (t - i)[:, None]
         d = A * np.tan(rng.uniform(0.0, tmax, m)) * np.where(rng.random(m) < 0.5, -1.0, 1.0)

@@ -153,6 +153,8 @@ def worker_ours(name: str, n_poses: int, passes: int, quick: bool) -> dict:
             npts.append(int(r.n_points.sum()))
     out["update"] = _stats(np.array(wall) * 1e3)
     out["update_cpu"] = _stats(np.array(cpu) * 1e3)
+    # per pose, the best of the passes (the cost without the machine's noise), then over poses
+    out["update_cpu_best"] = _stats(np.array(cpu).reshape(passes, -1).min(axis=0) * 1e3)
     out["update_cold"] = float(np.median(cold) * 1e3)
     out["update_cold_cpu"] = float(np.median(cold_cpu) * 1e3)
     out["misses_per_update"] = float(np.mean(misses))
@@ -311,6 +313,10 @@ def size_rows(name: str, o: dict, b: dict) -> list[dict]:
     add("update p95 (wall)", "ms", u["p95"], bd["p95"], note="preemption by other processes shows here")
     add("update median (CPU)", "ms", uc["median"], b["update_cpu_default"]["median"])
     add("update p95 (CPU)", "ms", uc["p95"], b["update_cpu_default"]["p95"], note="target <= 2 ms at 4M")
+    ub = o["update_cpu_best"]
+    add("update p95 (CPU, best of passes)", "ms", ub["p95"], b["update_cpu_default"]["p95"],
+        note=f"per pose the fastest of the passes, then p95 over poses (median {ub['median']:.3f} ms): "
+             "the cost with the machine's noise taken out, for comparing sizes")
     add("update cold (first)", "ms", o["update_cold"], bd["median"], note="empty cache: every window cell fitted")
     add("ingest (set_map)", "Mpts/s", n / o["ingest_s"] / 1e6, n / b["ingest_s"] / 1e6, better="higher",
         note="ours: compiled binning + per-cell signatures; loop: numpy floor/argsort/unique binning "
@@ -340,6 +346,31 @@ def size_rows(name: str, o: dict, b: dict) -> list[dict]:
     add("agreement with open3d engine", "median rel. RMSE diff", o["agree_median_rel"],
         note=f"{o['agree_cells']} cells around the drive (target <= 0.05); p90 {o['agree_p90_rel']:.3f}")
     return rows
+
+
+def target_rows(rows: list[dict]) -> list[dict]:
+    """The issue's targets, computed from the rows of this run."""
+    get = {(r["size"], r["metric"]): r for r in rows}
+    out = []
+
+    def add(metric, value, note):
+        out.append({"size": "target", "metric": metric, "unit": "-", "roughsense": value, "open3d_loop": float("nan"),
+                    "x_faster": float("nan"), "note": note})
+
+    for key in ("update p95 (CPU)", "update p95 (CPU, best of passes)", "update p95 (wall)"):
+        a, b = get.get(("16M", key)), get.get(("1M", key))
+        if a and b:
+            add(f"{key}: 16M / 1M", a["roughsense"] / b["roughsense"], "target <= 1.3")
+    r = get.get(("4M", "update p95 (CPU)"))
+    if r:
+        add("update p95 (CPU) at 4M [ms]", r["roughsense"], "target <= 2 ms (wall: "
+            f"{get[('4M', 'update p95 (wall)')]['roughsense']:.3f} ms)")
+    for key in ("whole map vs o3d p=1.0", "whole map (CPU) vs o3d p=1.0", "whole map vs adaptive o3d",
+                "whole map (CPU) vs adaptive o3d"):
+        v = [r["x_faster"] for r in rows if r["metric"] == key]
+        if v:
+            add(f"{key}: x faster (median over sizes)", float(np.median(v)), "target >= 10 (same hypotheses: p=1.0)")
+    return out
 
 
 def extra_rows(quick: bool, o_first: dict | None) -> list[dict]:
@@ -405,15 +436,15 @@ def write_tables(rows: list[dict], header: str) -> tuple[Path, Path]:
 
 
 def print_table(rows: list[dict]) -> None:
-    print(f"{'size':5s} {'metric':42s} {'unit':12s} {'roughsense':>11s} {'o3d loop':>10s} {'x faster':>9s}")
+    print(f"{'size':6s} {'metric':42s} {'unit':12s} {'roughsense':>11s} {'o3d loop':>10s} {'x faster':>9s}")
     for r in rows:
-        print(f"{r['size']:5s} {r['metric'][:42]:42s} {r['unit'][:12]:12s} {_fmt(r['roughsense']):>11s} "
+        print(f"{r['size']:6s} {r['metric'][:42]:42s} {r['unit'][:12]:12s} {_fmt(r['roughsense']):>11s} "
               f"{_fmt(r['open3d_loop']):>10s} {_fmt(r['x_faster']):>9s}")
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true", help="short version: 0.25M-4M, 30 poses, one pass, "
+    ap.add_argument("--quick", action="store_true", help="short version: 0.25M-4M, 30 poses, two passes, "
                                                          "small Open3D subsets")
     ap.add_argument("--sizes", default=None, help=f"comma-separated map sizes among {', '.join(maps.SIZES)}")
     ap.add_argument("--poses", type=int, default=None, help="poses along the drive (>= 30; default 40, quick 30)")
@@ -432,7 +463,7 @@ def main(argv=None) -> int:
     if bad:
         ap.error(f"unknown size(s) {', '.join(bad)}: expected some of {', '.join(maps.SIZES)}")
     n_poses = args.poses or (30 if args.quick else 40)
-    passes = 1 if args.quick else 3
+    passes = 2 if args.quick else 5
     max_cells = 3000 if args.quick else 20000
     q = "1" if args.quick else "0"
     t_start = time.perf_counter()
@@ -444,6 +475,7 @@ def main(argv=None) -> int:
         b = _spawn(["open3d", name, str(n_poses), str(max_cells), q])
         first = first or o
         rows += size_rows(name, o, b)
+    rows += target_rows(rows)
     rows += extra_rows(args.quick, first)
     header = (f"roughsense benchmarks ({'quick' if args.quick else 'full'}), {time.strftime('%Y-%m-%d %H:%M')}, "
               f"{platform.processor() or platform.machine()}, {os.cpu_count()} CPUs, python "
