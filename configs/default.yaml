@@ -18,6 +18,7 @@ roughness:  # Per-cell RANSAC plane fit and the point-cloud vibration proxy V_pc
   refine: true  # [-] refit the best plane by least squares on its inliers before the RMSE
   pc_max: 0.05  # [m] RMSE that maps to V_pc = 1 (fixed min-max normalisation, min = 0)
   seed: 0  # [-] seed of the RANSAC sampling (per cell, independent of computation order)
+  threads: 1  # [threads] batched engine, whole-map passes: threads (0 = every core); results are bit-identical for any number
 
 imu:  # Proprioceptive observation V_imu from linear acceleration.
   sample_rate: 200.0  # [Hz] nominal IMU sample rate

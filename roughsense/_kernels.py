@@ -13,7 +13,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 OK, EMPTY, SPARSE, DEGENERATE = 0, 1, 2, 3
 
@@ -360,6 +360,36 @@ def fit_cells(pts, rstart, rbeg, rend, kxs, kys, zref, cell_min_mode, cut, seed,
     for c in range(C):
         n = gather_select(pts, rstart, rbeg, rend, c, zref[c], cell_min_mode, cut, buf)
         fit_one(buf, n, kxs[c], kys[c], seed, iters, thr, score_points, min_points, refine, res, sub, out, c)
+    return out
+
+
+@njit(cache=True, parallel=True)
+def fit_cells_parallel(pts, rstart, rbeg, rend, kxs, kys, zref, cell_min_mode, cut, seed, iters, thr, score_points,
+                       min_points, refine, res, nchunks):
+    """:func:`fit_cells` on several threads: the cells are cut into ``nchunks`` contiguous
+    chunks, each with its own buffers. Every cell is still computed by :func:`fit_one` with its
+    own generator, so the result is bit-identical to the serial kernel."""
+    C = rstart.shape[0] - 1
+    out = empty_fits(C)
+    nch = max(1, min(nchunks, C))
+    bounds = np.empty(nch + 1, np.int64)
+    for j in range(nch + 1):
+        bounds[j] = (C * j) // nch
+    for j in prange(nch):
+        a = bounds[j]
+        b = bounds[j + 1]
+        maxn = 0
+        for c in range(a, b):
+            m = 0
+            for r in range(rstart[c], rstart[c + 1]):
+                m += rend[r] - rbeg[r]
+            if m > maxn:
+                maxn = m
+        buf = np.empty((max(maxn, 1), 3))
+        sub = np.empty((3, max(score_points, 3)))
+        for c in range(a, b):
+            n = gather_select(pts, rstart, rbeg, rend, c, zref[c], cell_min_mode, cut, buf)
+            fit_one(buf, n, kxs[c], kys[c], seed, iters, thr, score_points, min_points, refine, res, sub, out, c)
     return out
 
 

@@ -109,6 +109,8 @@ class RoughnessConfig:
     pc_max: float = setting(0.05, "m", "RMSE that maps to V_pc = 1 (fixed min-max normalisation, min = 0)", positive)
     seed: int = setting(0, "-", "seed of the RANSAC sampling (per cell, independent of computation order)",
                         int_at_least(0))
+    threads: int = setting(1, "threads", "batched engine, whole-map passes: threads (0 = every core); results are "
+                           "bit-identical for any number", int_at_least(0))
 
 
 @dataclass(frozen=True)

@@ -97,10 +97,29 @@ def fit_batched(cloud: CellCloud, ranges, zref: np.ndarray, cell_min_mode: bool,
     ``resolution``: edge of those cells [m] (default the cloud's; coarse fill cells are larger)."""
     rstart, rbeg, rend, kx, ky = ranges
     rc, g = cfg.roughness, cfg.grid
-    out = K.fit_cells(cloud.points, rstart, rbeg, rend, kx, ky, zref, cell_min_mode, g.height_cut, rc.seed,
-                      rc.iterations, rc.inlier_threshold, rc.score_points, g.min_points, rc.refine,
-                      cloud.resolution if resolution is None else resolution)
+    args = (cloud.points, rstart, rbeg, rend, kx, ky, zref, cell_min_mode, g.height_cut, rc.seed, rc.iterations,
+            rc.inlier_threshold, rc.score_points, g.min_points, rc.refine,
+            cloud.resolution if resolution is None else resolution)
+    threads = _threads(rc.threads)
+    if threads > 1 and rstart.shape[0] > 4000:
+        import numba
+
+        prev = numba.get_num_threads()
+        numba.set_num_threads(threads)
+        try:
+            out = K.fit_cells_parallel(*args, 8 * threads)
+        finally:
+            numba.set_num_threads(prev)
+    else:
+        out = K.fit_cells(*args)
     return CellFits(*out)
+
+
+def _threads(n: int) -> int:
+    """Threads for whole-map passes: ``n``, or every core numba may use when ``n == 0``."""
+    import numba
+
+    return max(1, min(numba.config.NUMBA_NUM_THREADS, n if n > 0 else numba.config.NUMBA_NUM_THREADS))
 
 
 def fit_open3d(cloud: CellCloud, ranges, zref: np.ndarray, cell_min_mode: bool, cfg: Config,

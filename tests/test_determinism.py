@@ -136,3 +136,25 @@ def test_whole_map_independent_of_chunking(chunk):
     np.testing.assert_array_equal(fits.rmse.reshape(whole.geometry.shape), whole.rmse)
     np.testing.assert_array_equal(fits.z.reshape(whole.geometry.shape), whole.z)
     assert GridGeometry.from_points(pts, 0.25) == whole.geometry
+
+
+def test_threads_give_identical_bits():
+    """The multi-threaded whole-map kernel computes every cell with the same routine and generator."""
+    import numpy as np
+
+    from roughsense.cells import CellCloud
+    from roughsense.config import Config
+    from roughsense.roughness import fit_batched
+
+    rng = np.random.default_rng(3)
+    n = 200_000
+    xy = rng.uniform(0, 20, (n, 2))
+    pts = np.c_[xy, rng.normal(0, 0.01, n) + 0.05 * np.sin(xy[:, 0])]
+    cloud = CellCloud(pts, 0.25)
+    ranges = cloud.ranges(cloud.geometry)
+    C = ranges[0].shape[0] - 1
+    one = fit_batched(cloud, ranges, np.zeros(C), True, Config())
+    two = fit_batched(cloud, ranges, np.zeros(C), True, Config().replace(roughness={"threads": 2}))
+    assert C > 4000
+    for f in ("rmse", "n_points", "inlier_ratio", "normal", "z", "status"):
+        np.testing.assert_array_equal(getattr(one, f), getattr(two, f))
