@@ -102,7 +102,8 @@ def significance_mark(p: float) -> str:
 
 
 def band_tests(pairs: pd.DataFrame, edges: tuple[float, float] | None = None) -> pd.DataFrame:
-    """Per distance band: n, means, medians, and the paired Wilcoxon signed-rank test."""
+    """Per distance band: n, means, medians, and the paired Wilcoxon signed-rank test (two-sided;
+    a significant band where the corrected error is the larger is marked "(worse)")."""
     from scipy.stats import wilcoxon
 
     rows = []
@@ -123,12 +124,14 @@ def band_tests(pairs: pd.DataFrame, edges: tuple[float, float] | None = None) ->
             stat, p = float(r.statistic), float(r.pvalue)
         m1 = float(e1.mean()) if e1.size else np.nan
         m2 = float(e2.mean()) if e2.size else np.nan
+        worse = bool(e1.size) and float(np.median(e2 - e1)) > 0
         rows.append({"band": name, "shift_from": int(np.floor(a)) + 1 if name != "short" else int(pairs["shift"].min()),
                      "shift_to": int(min(np.floor(b), smax)), "n": int(e1.size), "e_pc_mean": m1, "e_corrected_mean": m2,
                      "e_pc_median": float(np.median(e1)) if e1.size else np.nan,
                      "e_corrected_median": float(np.median(e2)) if e2.size else np.nan,
                      "improvement_pct": 100.0 * (m1 - m2) / m1 if e1.size and m1 > 0 else np.nan,
-                     "wilcoxon_stat": stat, "p_value": p, "mark": significance_mark(p)})
+                     "wilcoxon_stat": stat, "p_value": p,
+                     "mark": significance_mark(p) + (" (worse)" if worse and np.isfinite(p) and p < 0.05 else "")})
     return pd.DataFrame(rows)
 
 

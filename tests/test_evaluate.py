@@ -84,3 +84,12 @@ def test_evaluate_timing_table():
     t = ev.timing.set_index("block")
     assert t.loc["prediction", "mean_us"] == pytest.approx(np.mean([20, 30, 40, 50]))  # update 0 observes nothing
     assert t.loc["total", "mean_us"] == pytest.approx(35 + 1)
+
+
+def test_significantly_worse_band_is_marked_worse():
+    rng = np.random.default_rng(2)
+    pairs = pd.DataFrame({"shift": rng.integers(1, 10, 200), "e_pc": rng.uniform(0.05, 0.1, 200)})
+    pairs["e_corrected"] = pairs["e_pc"] * 1.5
+    b = band_tests(pairs)
+    assert all(m == "*** (worse)" for m in b["mark"])
+    assert (b["improvement_pct"] < 0).all()
