@@ -5,8 +5,8 @@
     .venv/bin/python benchmarks/run.py --sizes 1M,4M
 
 For each rover-like map (``benchmarks/maps.py``: 0.25M, 1M, 4M, 16M points, dense along the
-drive) two subprocesses, one after the other, single-threaded (NUMBA_NUM_THREADS=1,
-OMP_NUM_THREADS=1, ``numba.set_num_threads(1)``), so that sizes and engines do not share memory:
+drive) two subprocesses, one after the other, single-threaded (OMP_NUM_THREADS=1,
+``numba.set_num_threads(1)``; one extra row runs our whole-map pass on every core), so that sizes and engines do not share memory:
 
 - **roughsense**: ``LocalPredictor.set_map`` (ingest: binning + per-cell signatures), then
   ``predict`` at each pose along the drive, the window moving one cell per update with the cache
@@ -191,6 +191,15 @@ def worker_ours(name: str, n_poses: int, passes: int, quick: bool) -> dict:
         tc.append(time.thread_time() - c0)
     out["whole_nofill_s"] = float(np.median(tw))
     out["whole_nofill_cpu_s"] = float(np.median(tc))
+    # the same on every core numba may use (bit-identical results; the plain loop stays on one thread)
+    par = nofill.replace(roughness={"threads": 0})
+    compute_roughness(pts[: min(len(pts), 200_000)], par, engine="batched")  # compile the parallel kernel
+    tw = []
+    for _ in range(reps):
+        t0 = time.perf_counter()
+        compute_roughness(pts, par, engine="batched")
+        tw.append(time.perf_counter() - t0)
+    out["whole_nofill_par_s"] = float(np.median(tw))
     out["whole_cells_ok"] = int(whole.stats["ok"])
     out["whole_cells_known"] = int(whole.stats["known"])
 
@@ -284,8 +293,11 @@ def worker_open3d(name: str, n_poses: int, max_cells: int) -> dict:
 
 # ------------------------------------------------------------------------------------ driver
 def _spawn(args: list[str]) -> dict:
-    env = dict(os.environ, NUMBA_NUM_THREADS="1", OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1",
-               MKL_NUM_THREADS="1", ROUGHSENSE_PROGRESS="0")
+    env = dict(os.environ, OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1", MKL_NUM_THREADS="1",
+               ROUGHSENSE_PROGRESS="0")
+    # numba may start one thread per core (the worker calls numba.set_num_threads(1); only the
+    # explicitly multi-threaded whole-map row uses more); everything else is single-threaded
+    env.pop("NUMBA_NUM_THREADS", None)
     p = subprocess.run([sys.executable, str(Path(__file__).resolve()), "--worker", *args], env=env,
                        capture_output=True, text=True)
     if p.returncode != 0:
@@ -334,6 +346,11 @@ def size_rows(name: str, o: dict, b: dict) -> list[dict]:
         n / b["whole_cpu_s_default"] / 1e6, better="higher", note="thread CPU time (leaves out preemption)")
     add("whole map (CPU) vs o3d p=1.0", "Mpts/s", n / o["whole_nofill_cpu_s"] / 1e6, n / b["whole_cpu_s_p1"] / 1e6,
         better="higher", note="thread CPU time, same number of hypotheses")
+    import numba
+
+    add(f"whole map, {numba.config.NUMBA_NUM_THREADS} threads, vs o3d p=1.0", "Mpts/s",
+        n / o["whole_nofill_par_s"] / 1e6, n / b["whole_s_p1"] / 1e6, better="higher",
+        note="roughness.threads = 0 (every core; bit-identical maps) against the single-threaded loop")
     add("whole map with coarse fill", "Mpts/s", n / o["whole_s"] / 1e6,
         note=f"the default map: {o['whole_cells_known']} cells known (CPU: {n / o['whole_cpu_s'] / 1e6:.2f} Mpts/s)")
     c = o["correct_map"]
