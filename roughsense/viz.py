@@ -59,6 +59,7 @@ STATUS_CLASSES = (
 TRAJECTORY_LIFT = 0.04   # m above the terrain
 OBSERVED_LIFT = 0.02
 TOP_FOV_DEG = 2.0
+HOLE_FILL_CELLS = 2      # unknown cells this close to cells with a height are drawn (grey)
 
 
 class RenderError(RoughSenseError, RuntimeError):
@@ -258,6 +259,16 @@ class Scene:
         name = VIEW_TITLES.get(self.view, LAYER_LABELS.get(self.view, self.view))
         return name if s is None else f"{name}\n{s['known']} of {s['cells']} cells known"
 
+    def legend_heading(self) -> str:
+        """Two short lines for the legend strip: the view and how many cells are known."""
+        name = self.title or {"v_pc": "V_pc (predicted)", "v_imu": "V_imu (observed)", "v_corrected": "V_corrected",
+                              STATUS_VIEW: "cell status"}.get(self.view, self.view)
+        layer = self.view if self.view != STATUS_VIEW else self.costmap.default_layer()
+        if layer not in self.costmap:
+            return name
+        s = self.costmap.summary(layer)
+        return f"{name}\n{s['known']} / {s['cells']} cells known"
+
     # -- geometry -------------------------------------------------------------------------
     def cell_heights(self) -> np.ndarray:
         cm = self.costmap
@@ -349,16 +360,30 @@ class Scene:
         return out
 
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
-        """(min xyz, max xyz) [m] of what is drawn (the grid rectangle at least)."""
+        """(min xyz, max xyz) [m] of what is drawn: the cells with a height (the whole grid if
+        none has one), the cloud and the trajectory."""
         g = self.costmap.geometry
-        x0, x1, y0, y1 = g.extent
         zc = self.cell_heights()
-        zk = zc[np.isfinite(zc)]
-        zlo, zhi = (float(zk.min()), float(zk.max())) if zk.size else (0.0, 0.0)
-        lo, hi = np.array([x0, y0, zlo]), np.array([x1, y1, zhi])
+        has = np.isfinite(zc)
+        if has.any():
+            rows, cols = np.nonzero(has)
+            x0 = (g.index0[0] + cols.min()) * g.resolution
+            x1 = (g.index0[0] + cols.max() + 1) * g.resolution
+            y0 = (g.index0[1] + rows.min()) * g.resolution
+            y1 = (g.index0[1] + rows.max() + 1) * g.resolution
+            zk = zc[has]
+            lo, hi = np.array([x0, y0, zk.min()]), np.array([x1, y1, zk.max()])
+        else:
+            x0, x1, y0, y1 = g.extent
+            lo, hi = np.array([x0, y0, 0.0]), np.array([x1, y1, 0.0])
+        extra = []
         if self.cloud is not None and len(self.cloud):
-            lo = np.minimum(lo, self.cloud.min(axis=0))
-            hi = np.maximum(hi, self.cloud.max(axis=0))
+            extra += [self.cloud.min(axis=0), self.cloud.max(axis=0)]
+        if self.show_trajectory and self.trajectory is not None and len(self.trajectory):
+            t = self.trajectory[:, :2]
+            extra += [np.r_[t.min(axis=0), lo[2]], np.r_[t.max(axis=0), hi[2]]]
+        for e in extra:
+            lo, hi = np.minimum(lo, e), np.maximum(hi, e)
         return lo, hi
 
 
@@ -386,10 +411,26 @@ def quads_mesh(quads: np.ndarray, rgb) -> object:
     return mesh
 
 
+def _decimate(p: np.ndarray, step: float) -> np.ndarray:
+    """Keep the points of a polyline at least ``step`` [m] (in x, y) after the last kept one,
+    and the last point: a 30 Hz trajectory has far more points than a drawing needs (and many
+    tiny overlapping quads make software rendering very slow)."""
+    if len(p) < 3:
+        return p
+    keep = [0]
+    last = p[0, :2]
+    for i in range(1, len(p) - 1):
+        if np.hypot(*(p[i, :2] - last)) >= step:
+            keep.append(i)
+            last = p[i, :2]
+    keep.append(len(p) - 1)
+    return p[keep]
+
+
 def ribbon_mesh(pts: np.ndarray, width: float, rgb) -> object:
     """A flat ribbon ``width`` [m] wide along a polyline ``(n, 3)``: one quad per segment plus a
     square at each joint so that bends have no gaps."""
-    p = np.asarray(pts, np.float64)
+    p = _decimate(np.asarray(pts, np.float64), width)
     d = np.diff(p[:, :2], axis=0)
     L = np.hypot(d[:, 0], d[:, 1])
     keep = L > 1e-9
@@ -410,17 +451,38 @@ def ribbon_mesh(pts: np.ndarray, width: float, rgb) -> object:
     return quads_mesh(np.concatenate([q, sq]), rgb)
 
 
+def fill_heights(z: np.ndarray, cells: int) -> np.ndarray:
+    """Heights of cells without one within ``cells`` of cells with one: the mean of the 3 x 3
+    neighbours, grown one ring at a time (the rest stays NaN)."""
+    from scipy.ndimage import uniform_filter
+
+    z = z.copy()
+    for _ in range(int(cells)):
+        ok = np.isfinite(z)
+        if ok.all():
+            break
+        s = uniform_filter(np.where(ok, z, 0.0), size=3, mode="constant")
+        n = uniform_filter(ok.astype(np.float64), size=3, mode="constant")
+        grow = ~ok & (n > 1e-9)
+        z[grow] = s[grow] / n[grow]
+    return z
+
+
 def cell_plane_mesh(costmap: CostMap, colors: np.ndarray):
     """A TriangleMesh of one square per cell with a height, lying on the cell's fitted plane
-    (``normal_x/y/z`` layers) or flat at ``z``; ``colors`` is ``(ny, nx, 3)``. Cells with no
-    height are drawn flat at the median height so that unknown ground still shows (grey)."""
+    (``normal_x/y/z`` layers) or flat at ``z``; ``colors`` is ``(ny, nx, 3)``. Cells without a
+    height (no points at all) are left out — on a rover's map that is most of the rectangle —
+    except holes and borders up to ``HOLE_FILL_CELLS`` cells from a cell with a height, drawn
+    (grey, unknown) at their neighbours' mean height; cells with a height but no value show grey. Without a ``z`` layer every cell is
+    drawn flat at 0."""
     import open3d as o3d
 
     g = costmap.geometry
     z = costmap["z"].astype(np.float64) if "z" in costmap else np.zeros(g.shape)
-    zmed = float(np.nanmedian(z)) if np.isfinite(z).any() else 0.0
-    flat = ~np.isfinite(z)
-    z = np.where(flat, zmed, z)
+    if not np.isfinite(z).any():
+        raise CostMapError("cost map has no cell with a height ('z') to draw; pass the map cloud instead")
+    z = fill_heights(z, HOLE_FILL_CELLS)
+    keep = np.isfinite(z)
     xc, yc = g.centers()
     h = g.resolution / 2.0 * 1.03   # a little overlap hides the cracks between tilted neighbours
     corners = np.array([[-h, -h], [h, -h], [h, h], [-h, h]])
@@ -428,10 +490,11 @@ def cell_plane_mesh(costmap: CostMap, colors: np.ndarray):
     sy = np.zeros(g.shape)
     if all(n in costmap for n in ("normal_x", "normal_y", "normal_z")):
         nx_, ny_, nz_ = (costmap[n].astype(np.float64) for n in ("normal_x", "normal_y", "normal_z"))
-        ok = np.isfinite(nx_) & np.isfinite(ny_) & np.isfinite(nz_) & (np.abs(nz_) > 0.2) & ~flat
+        ok = np.isfinite(nx_) & np.isfinite(ny_) & np.isfinite(nz_) & (np.abs(nz_) > 0.2)
         sx[ok] = -nx_[ok] / nz_[ok]   # dz/dx of the plane n . p = d
         sy[ok] = -ny_[ok] / nz_[ok]
-    n = g.size
+    xc, yc, z, sx, sy, colors = xc[keep], yc[keep], z[keep], sx[keep], sy[keep], colors[keep]
+    n = int(keep.sum())
     verts = np.empty((n, 4, 3))
     verts[:, :, 0] = xc.reshape(-1, 1) + corners[None, :, 0]
     verts[:, :, 1] = yc.reshape(-1, 1) + corners[None, :, 1]
@@ -459,6 +522,16 @@ def _material(kind: str, scene: Scene):
         m.shader = "defaultUnlit"
         m.point_size = float(scene.point_size)
     return m
+
+
+def _unlit_setup(o3d_scene) -> None:
+    """Background, no tone mapping (exact colours), and no lights or shadows: everything is
+    unlit, and the sun's shadow maps would cost software renderers seconds per frame."""
+    o3d_scene.set_background([*BACKGROUND_RGB, 1.0])
+    o3d_scene.view.set_post_processing(False)
+    o3d_scene.scene.enable_sun_light(False)
+    o3d_scene.scene.enable_indirect_light(False)
+    o3d_scene.view.set_shadowing(False)
 
 
 def add_to_scene(o3d_scene, scene: Scene) -> None:
@@ -592,25 +665,48 @@ class _QuietStdout:
 
 def render_image(scene: Scene, width: int = 1280, height: int = 960, camera: str = "oblique") -> np.ndarray:
     """Render the 3D scene offscreen: uint8 RGB ``(height, width, 3)``."""
-    import open3d as o3d
-    from open3d.visualization import rendering
-
     if width < 16 or height < 16:
         raise CostMapError(f"render size {width} x {height}: expected at least 16 x 16 pixels")
     check_offscreen()
-    o3d.utility.set_verbosity_level(o3d.utility.VerbosityLevel.Error)
-    with _QuietStdout():
-        r = rendering.OffscreenRenderer(int(width), int(height))
+    geoms = scene.geometries()          # built before the renderer is touched
+    r = _renderer(int(width), int(height))
     try:
-        r.scene.set_background([*BACKGROUND_RGB, 1.0])
-        r.scene.view.set_post_processing(False)   # exact colours: no tone mapping
-        add_to_scene(r.scene, scene)
+        for name, geom, kind in geoms:
+            r.scene.add_geometry(name, geom, _material(kind, scene))
         setup_camera(r.scene, scene, int(width), int(height), camera)
         img = np.asarray(r.render_to_image()).copy()
     finally:
         r.scene.clear_geometry()   # Filament aborts if materials outlive their renderables
-        del r
     return img[..., :3]
+
+
+_RENDERERS: dict[tuple[int, int], object] = {}
+
+
+def _renderer(width: int, height: int):
+    """One OffscreenRenderer per image size, kept for the process (creating and destroying
+    Filament renderers repeatedly is slow and fragile)."""
+    import atexit
+
+    import open3d as o3d
+    from open3d.visualization import rendering
+
+    r = _RENDERERS.get((width, height))
+    if r is None:
+        o3d.utility.set_verbosity_level(o3d.utility.VerbosityLevel.Error)
+        with _QuietStdout():
+            r = rendering.OffscreenRenderer(width, height)
+        _unlit_setup(r.scene)
+        if not _RENDERERS:
+            atexit.register(_release_renderers)
+        _RENDERERS[(width, height)] = r
+    return r
+
+
+def _release_renderers() -> None:
+    for r in _RENDERERS.values():
+        r.scene.clear_geometry()
+    _RENDERERS.clear()
 
 
 def legend_width(width: int, height: int) -> int:
@@ -632,14 +728,14 @@ def legend_image(scene: Scene, width: int, height: int) -> np.ndarray:
     dpi = 100
     fig = plt.figure(figsize=(width / dpi, height / dpi), dpi=dpi, facecolor="white")
     fs = max(6.0, min(10.0, height / 60.0))
-    fig.text(0.5, 0.985, scene.heading(), ha="center", va="top", fontsize=fs, wrap=True)
+    fig.text(0.5, 0.985, scene.legend_heading(), ha="center", va="top", fontsize=fs, linespacing=1.3)
     handles = []
     if scene.view == STATUS_VIEW:
         handles += [Patch(facecolor=c, edgecolor="grey", label=lab) for lab, c in STATUS_CLASSES]
         legend_top = 0.88
     else:
         lo, hi = scene.color_range()
-        cax = fig.add_axes([0.12, 0.34, 0.16, 0.54])
+        cax = fig.add_axes([0.12, 0.34, 0.16, 0.50])
         sm = mcm.ScalarMappable(norm=mcolors.Normalize(lo, hi), cmap=scene.cmap)
         cb = fig.colorbar(sm, cax=cax)
         cb.ax.tick_params(labelsize=fs * 0.9)
@@ -731,8 +827,7 @@ def show_window(scene: Scene, width: int = 1400, height: int = 900, title: str =
     em = win.theme.font_size
     widget = gui.SceneWidget()
     widget.scene = rendering.Open3DScene(win.renderer)
-    widget.scene.set_background([*BACKGROUND_RGB, 1.0])
-    widget.scene.view.set_post_processing(False)
+    _unlit_setup(widget.scene)
     panel = gui.Vert(0.4 * em, gui.Margins(0.6 * em, 0.6 * em, 0.6 * em, 0.6 * em))
     lw, lh = 260, 420
     legend = gui.ImageWidget(o3d.geometry.Image(legend_image(scene, lw, lh)))
