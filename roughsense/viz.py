@@ -680,33 +680,40 @@ def render_image(scene: Scene, width: int = 1280, height: int = 960, camera: str
     return img[..., :3]
 
 
-_RENDERERS: dict[tuple[int, int], object] = {}
+_RENDERER: dict = {}   # {"size": (w, h), "r": OffscreenRenderer}: Open3D allows one at a time
 
 
 def _renderer(width: int, height: int):
-    """One OffscreenRenderer per image size, kept for the process (creating and destroying
-    Filament renderers repeatedly is slow and fragile)."""
+    """The process's OffscreenRenderer, kept while renders keep the same size (Open3D allows
+    only one at a time: a second one alive aborts the process; creating one is slow)."""
     import atexit
 
     import open3d as o3d
     from open3d.visualization import rendering
 
-    r = _RENDERERS.get((width, height))
-    if r is None:
-        o3d.utility.set_verbosity_level(o3d.utility.VerbosityLevel.Error)
-        with _QuietStdout():
-            r = rendering.OffscreenRenderer(width, height)
-        _unlit_setup(r.scene)
-        if not _RENDERERS:
-            atexit.register(_release_renderers)
-        _RENDERERS[(width, height)] = r
+    if _RENDERER.get("size") == (width, height):
+        return _RENDERER["r"]
+    if not _RENDERER:
+        atexit.register(_release_renderer)
+    _release_renderer()
+    o3d.utility.set_verbosity_level(o3d.utility.VerbosityLevel.Error)
+    with _QuietStdout():
+        r = rendering.OffscreenRenderer(width, height)
+    _unlit_setup(r.scene)
+    _RENDERER.update(size=(width, height), r=r)
     return r
 
 
-def _release_renderers() -> None:
-    for r in _RENDERERS.values():
+def _release_renderer() -> None:
+    r = _RENDERER.pop("r", None)
+    _RENDERER.pop("size", None)
+    _RENDERER["released"] = True
+    if r is not None:
         r.scene.clear_geometry()
-    _RENDERERS.clear()
+        del r
+        import gc
+
+        gc.collect()
 
 
 def legend_width(width: int, height: int) -> int:
