@@ -30,9 +30,12 @@ UNIT_LAYERS = {"v_pc", "v_imu", "v_corrected", "inlier_ratio", "observed", "fill
 
 
 def _mpl():
+    import sys
+
     import matplotlib
 
-    matplotlib.use("Agg", force=False)
+    if "ipykernel" not in sys.modules:  # in Jupyter keep the inline backend: figures display
+        matplotlib.use("Agg", force=False)
     import matplotlib.pyplot as plt
 
     return plt
