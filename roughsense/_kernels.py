@@ -12,8 +12,13 @@ from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
 from numba import njit, prange
+
+# the multi-threaded whole-map kernel: prefer OpenMP / the built-in workqueue over a too-old TBB
+# (which only warns); set NUMBA_THREADING_LAYER to choose another
+numba.config.THREADING_LAYER_PRIORITY = ["omp", "workqueue", "tbb"]
 
 OK, EMPTY, SPARSE, DEGENERATE = 0, 1, 2, 3
 

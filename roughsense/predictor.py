@@ -31,7 +31,7 @@ from . import _kernels as K
 from .cells import CellCloud
 from .config import Config
 from .grid import GridGeometry, window_cells
-from .roughness import ENGINES, CellFits, RoughnessResult, _result, fit_batched
+from .roughness import ENGINES, CellFits, RoughnessResult, _fill_from_coarse, _result, fit_batched
 
 _FIELDS = ("rmse", "n_points", "inlier_ratio", "normal", "z", "status")
 
@@ -220,26 +220,10 @@ class LocalPredictor:
         return _result(geom, CellFits(*out), filled, self.cfg)
 
     def _fill(self, geom: GridGeometry, fits: CellFits, z: float) -> np.ndarray:
-        g = self.cfg.grid
-        f = g.coarse_factor
-        need = (fits.status == K.EMPTY) | (fits.status == K.SPARSE)
-        filled = np.zeros(geom.size, bool)
-        if not need.any():
-            return filled
-        kx, ky = (a.ravel() for a in geom.keys())
-        ck = np.unique(np.c_[np.floor_divide(kx[need], f), np.floor_divide(ky[need], f)], axis=0)
-        coarse = GridGeometry.from_keys(int(ck[:, 0].min()), int(ck[:, 1].min()), int(ck[:, 0].max()),
-                                        int(ck[:, 1].max()), g.resolution * f, g.frame)
-        cf = self.cache.fits(self._fit, self.cloud, self.cloud.ranges(coarse, factor=f), z, False, self.cfg, tag=f,
-                             resolution=g.resolution * f)
-        ckx, cky = (a.ravel() for a in coarse.keys())
-        idx = np.flatnonzero(need)
-        lin = (np.floor_divide(ky[idx], f) - coarse.index0[1]) * coarse.nx + (np.floor_divide(kx[idx], f) - coarse.index0[0])
-        ok = cf.status[lin] == K.OK
-        idx, lin = idx[ok], lin[ok]
-        fits.rmse[idx] = cf.rmse[lin]
-        fits.inlier_ratio[idx] = cf.inlier_ratio[lin]
-        fits.normal[idx] = cf.normal[lin]
-        fits.z[idx] = cf.z[lin]
-        filled[idx] = True
-        return filled
+        """Coarse fill of the plain (non-compiled) path, with the coarse fits cached too."""
+        tag = self.cfg.grid.coarse_factor
+
+        def cached(cloud, ranges, zref, cell_min_mode, cfg, resolution=None):
+            return self.cache.fits(self._fit, cloud, ranges, z, cell_min_mode, cfg, tag=tag, resolution=resolution)
+
+        return _fill_from_coarse(self.cloud, geom, fits, cached, z, False, self.cfg)
