@@ -4,7 +4,7 @@ setup:
 	@bash scripts/setup.sh
 
 demo: setup
-	.venv/bin/roughsense demo -o roughsense-out
+	.venv/bin/roughsense demo -o roughsense-demo
 
 test: setup
 	.venv/bin/python -m pytest
