@@ -27,6 +27,8 @@ def test_notebook_runs(path, monkeypatch):
     outputs = [o for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", [])]
     assert not [o for o in outputs if o.get("output_type") == "error"]
     images = [o for o in outputs if "image/png" in o.get("data", {})]
+    if path.stem.startswith("02") and not BOREALTC.is_dir():
+        pytest.skip(f"notebook ran without the BorealTC data (not found at {BOREALTC}); figures not checked")
     assert len(images) >= 2, "figures and 3D views display inline"
     if path.stem.startswith("02") and BOREALTC.is_dir():
         text = "".join(str(o.get("data", {}).get("text/plain", "")) + o.get("text", "") for o in outputs)
