@@ -353,8 +353,17 @@ def fit_cells(pts, rstart, rbeg, rend, kxs, kys, zref, cell_min_mode, cut, seed,
     ``zc`` is the height [m] of the fitted plane at the cell centre (world frame)."""
     C = rstart.shape[0] - 1
     out = empty_fits(C)
+    _fit_range(pts, rstart, rbeg, rend, kxs, kys, zref, cell_min_mode, cut, seed, iters, thr, score_points,
+               min_points, refine, res, out, 0, C)
+    return out
+
+
+@njit(cache=True)
+def _fit_range(pts, rstart, rbeg, rend, kxs, kys, zref, cell_min_mode, cut, seed, iters, thr, score_points,
+               min_points, refine, res, out, a, b):
+    """Fit cells a..b-1 into ``out`` with buffers of their own (one chunk of the batched engine)."""
     maxn = 0
-    for c in range(C):
+    for c in range(a, b):
         m = 0
         for r in range(rstart[c], rstart[c + 1]):
             m += rend[r] - rbeg[r]
@@ -362,10 +371,9 @@ def fit_cells(pts, rstart, rbeg, rend, kxs, kys, zref, cell_min_mode, cut, seed,
             maxn = m
     buf = np.empty((max(maxn, 1), 3))
     sub = np.empty((3, max(score_points, 3)))
-    for c in range(C):
+    for c in range(a, b):
         n = gather_select(pts, rstart, rbeg, rend, c, zref[c], cell_min_mode, cut, buf)
         fit_one(buf, n, kxs[c], kys[c], seed, iters, thr, score_points, min_points, refine, res, sub, out, c)
-    return out
 
 
 @njit(cache=True, parallel=True)
@@ -381,20 +389,8 @@ def fit_cells_parallel(pts, rstart, rbeg, rend, kxs, kys, zref, cell_min_mode, c
     for j in range(nch + 1):
         bounds[j] = (C * j) // nch
     for j in prange(nch):
-        a = bounds[j]
-        b = bounds[j + 1]
-        maxn = 0
-        for c in range(a, b):
-            m = 0
-            for r in range(rstart[c], rstart[c + 1]):
-                m += rend[r] - rbeg[r]
-            if m > maxn:
-                maxn = m
-        buf = np.empty((max(maxn, 1), 3))
-        sub = np.empty((3, max(score_points, 3)))
-        for c in range(a, b):
-            n = gather_select(pts, rstart, rbeg, rend, c, zref[c], cell_min_mode, cut, buf)
-            fit_one(buf, n, kxs[c], kys[c], seed, iters, thr, score_points, min_points, refine, res, sub, out, c)
+        _fit_range(pts, rstart, rbeg, rend, kxs, kys, zref, cell_min_mode, cut, seed, iters, thr, score_points,
+                   min_points, refine, res, out, bounds[j], bounds[j + 1])
     return out
 
 
