@@ -12,8 +12,9 @@ def plot_error_vs_distance(runs: dict, path=None, ax=None):
     """``runs``: {label: error_by_distance table}. Solid e_pc, dashed e_corrected, shaded SEM."""
     plt = _mpl()
     own = ax is None
+    many = len(runs) > 3
     if own:
-        fig, ax = plt.subplots(figsize=(7.5, 4.2))
+        fig, ax = plt.subplots(figsize=(11.5 if many else 7.5, 5.0 if many else 4.2))
     else:
         fig = ax.figure
     colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
@@ -32,7 +33,10 @@ def plot_error_vs_distance(runs: dict, path=None, ax=None):
     ax.set_ylabel("mean absolute error vs V_imu")
     ax.set_ylim(bottom=0)
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8, ncol=2 if len(runs) > 1 else 1)
+    if many:  # keep the curves readable: the legend goes beside the axes
+        ax.legend(fontsize=7, ncol=1, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0)
+    else:
+        ax.legend(fontsize=8, ncol=2 if len(runs) > 1 else 1)
     ax.set_title("Prediction error against distance (shaded: standard error)")
     if path is None:
         return fig
