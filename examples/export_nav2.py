@@ -1,23 +1,50 @@
-"""Export a cost map layer for planners: Nav2 map_server files, a GridMap bag, a cell table.
+"""Export a cost map layer for planners: Nav2 map_server files (read back with Nav2's rules),
+an OccupancyGrid bag, a GridMap bag with every layer, and a CSV table of cells.
 
-    python examples/export_nav2.py [--out DIR]
+    python examples/export_nav2.py                         # computes a cost map of a synthetic PLY
+    python examples/export_nav2.py --costmap costmap.npz --layer v_corrected --out maps/
 """
 
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
 import numpy as np
-from _common import out_dir, synthetic_map
 
-from roughsense.export import read_nav2, write_gridmap_bag, write_nav2
-from roughsense.mapping import map_cloud
+from roughsense import export
+from roughsense.costmap import CostMap
 
-out = out_dir(__doc__, "out/example_export")
-cm = map_cloud(synthetic_map(), progress=False).costmap
-files = write_nav2(cm, out / "vibration", layer="v_pc")               # PGM + YAML, costs 0..100, unknown 255
-back = read_nav2(files.yaml)                                           # Nav2's documented loading semantics
-print(f"Nav2: {files.yaml.name}, {back.data.shape[1]} x {back.data.shape[0]} cells at {back.resolution} m, "
-      f"origin {back.origin[:2]}")
-cost = np.round(np.clip(cm["v_pc"], 0, 1) * 100)
-known = np.isfinite(cm["v_pc"])
-print("round trip: max |cost difference| =", int(np.abs(back.data[known] - cost[known]).max()))
-write_gridmap_bag(cm, out / "gridmap_bag", overwrite=True)            # grid_map_msgs/GridMap, all layers
-cm.to_dataframe(known_only="v_pc").to_csv(out / "cells.csv", index=False)
-print("wrote", files.yaml, out / "gridmap_bag", out / "cells.csv")
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--costmap", help="cost map .npz (default: map a synthetic PLY first)")
+    ap.add_argument("--layer", help="layer to export to Nav2 (default v_corrected, else v_pc)")
+    ap.add_argument("--out", default="roughsense-examples/export_nav2", help="output folder")
+    a = ap.parse_args(argv)
+    out = Path(a.out)
+    if a.costmap:
+        cm = CostMap.load(a.costmap)
+    else:
+        sys.path.insert(0, str(Path(__file__).resolve().parent))
+        from map_from_ply import synthetic_ply
+
+        from roughsense.mapping import map_cloud
+
+        cm = map_cloud(synthetic_ply(out / "site.ply", n_points=60_000)).costmap
+    layer = a.layer or cm.default_layer()
+    files = export.write_nav2(cm, out / "nav2" / "site", layer)          # mode raw: pixel = cost
+    grid = export.read_nav2(files.yaml)                                   # what Nav2's map_server loads
+    cost, _, _ = export.layer_costs(cm, layer)
+    same = np.array_equal(grid.data, cost)
+    print(f"Nav2: {files.yaml} + {files.image.name}: {grid.data.shape[1]} x {grid.data.shape[0]} cells, "
+          f"origin {grid.origin[:2]}, resolution {grid.resolution} m; loads back the same costs: {same}")
+    print("wrote", export.write_occupancy_bag(cm, out / "occupancy_bag", overwrite=True))
+    print("wrote", export.write_gridmap_bag(cm, out / "gridmap_bag", overwrite=True))
+    print("wrote", export.write_table(cm, out / "cells.csv", known_only=layer))
+    return 0 if same else 1
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

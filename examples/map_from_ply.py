@@ -1,31 +1,50 @@
-"""Cost map V_pc of an exported PLY map, whole and around a rover pose.
+"""Cost map V_pc of an exported SLAM map (.ply): whole map, layers, figure, 3D mesh.
 
-    python examples/map_from_ply.py [--out DIR]
+    python examples/map_from_ply.py                 # makes a seeded synthetic map first
+    python examples/map_from_ply.py --ply site.ply --out out/
 """
 
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
 import numpy as np
-from _common import out_dir, synthetic_map
 
 from roughsense.config import Config
 from roughsense.io.clouds import write_cloud
 from roughsense.mapping import map_cloud
+from roughsense.simulate.terrain import make_terrain
 
-out = out_dir(__doc__, "out/example_map")
-ply = write_cloud(out / "site.ply", synthetic_map())          # stands in for your exported map
-cfg = Config()
 
-whole = map_cloud(ply, cfg)                                   # every cell of the map
-cm = whole.costmap
-cm.save(out / "site_costmap.npz")
-cm.save_png(out / "site_v_pc.png", "v_pc")
-cm.save_ply(out / "site_v_pc.ply", "v_pc")                    # open with open3d.visualization.draw
-s = whole.summary()
-print(f"whole map: {s['known']} of {s['cells']} cells, V_pc median {s['median']:.3f}, max {s['max']:.3f}, "
-      f"{s['seconds']:.2f} s")
+def synthetic_ply(path: Path, seed: int = 0, n_points: int = 150_000) -> Path:
+    """A lunar-analogue patch (rocks, craters) sampled like an accumulated LiDAR map, 3 mm noise."""
+    ter = make_terrain("lunalab", seed=seed, length=8.0)
+    x0, x1, y0, y1 = ter.extent
+    rng = np.random.default_rng(seed)
+    x, y = rng.uniform(x0, x1, n_points), rng.uniform(y0, y1, n_points)
+    z = ter.height_at(x, y) + rng.normal(0.0, 0.003, n_points)
+    return write_cloud(path, np.column_stack([x, y, z]))
 
-local = map_cloud(ply, cfg, pose=(6.0, 6.0, 0.3))              # the 5 m window around the rover
-print(f"window around (6, 6): {local.costmap.geometry.shape} cells, "
-      f"V_pc median {local.summary()['median']:.3f}")
-half = cm.geometry.nx // 2                                    # the synthetic map: smooth left, rocky right
-print(f"V_pc median: smooth half {np.nanmedian(cm['v_pc'][:, :half]):.3f}, "
-      f"rock field {np.nanmedian(cm['v_pc'][:, half:]):.3f}")
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--ply", help="point-cloud map (default: generate one)")
+    ap.add_argument("--out", default="roughsense-examples/map_from_ply", help="output folder")
+    a = ap.parse_args(argv)
+    out = Path(a.out)
+    ply = Path(a.ply) if a.ply else synthetic_ply(out / "site.ply")
+    result = map_cloud(ply, Config())                 # the paper's defaults: 0.25 m cells, RANSAC, RMSE
+    cm = result.costmap
+    s = result.summary()
+    print(f"{ply}: {s['points']} points -> {s['known']} of {s['cells']} cells known, "
+          f"V_pc median {s['median']:.3f}, max {s['max']:.3f} ({s['seconds']:.2f} s)")
+    print("layers:", ", ".join(cm.names))
+    print(cm.to_dataframe(known_only="v_pc")[["x", "y", "v_pc", "v_pc_raw", "n_points", "slope_deg"]].head())
+    for p in (cm.save(out / "costmap.npz"), cm.save_png(out / "v_pc.png", "v_pc"), cm.save_ply(out / "v_pc.ply")):
+        print("wrote", p)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -19,9 +19,12 @@ screen reads directly against the colour bar.
     >>> show_window(scene)                              # interactive: keys 1-4 switch layers
 
 The offscreen renderer needs a GPU driver or software Vulkan (``libvulkan1`` +
-``mesa-vulkan-drivers`` on Debian/Ubuntu). Because Open3D aborts the whole process when its
-renderer cannot start, the first render of a process checks it in a short subprocess and raises
-:class:`RenderError` with what to install instead (set ``ROUGHSENSE_RENDER_PROBE=0`` to skip).
+``mesa-vulkan-drivers`` on Debian/Ubuntu). Each offscreen render runs in a short-lived worker
+process (``python -m roughsense.viz --render-worker``, about 1.5 s): Open3D aborts the whole
+process when its renderer cannot start (the worker's failure becomes a :class:`RenderError`
+saying what to install), allows one renderer at a time, and on software Vulkan the later frames
+of a long-lived renderer can take minutes. ``ROUGHSENSE_RENDER_INPROCESS=1`` renders in-process
+(checked first by a probe subprocess; ``ROUGHSENSE_RENDER_PROBE=0`` skips it).
 """
 
 from __future__ import annotations
@@ -204,7 +207,6 @@ class Scene:
     vmax: float | None = None
     cmap: str = CMAP
     point_size: float = 2.0
-    line_width: float = 3.0
     max_points: int = 2_000_000
     title: str | None = None
     meta: dict = field(default_factory=dict)
@@ -505,22 +507,27 @@ def cell_plane_mesh(costmap: CostMap, colors: np.ndarray):
     mesh = o3d.geometry.TriangleMesh(o3d.utility.Vector3dVector(verts.reshape(-1, 3)),
                                      o3d.utility.Vector3iVector(tris.astype(np.int32)))
     mesh.vertex_colors = o3d.utility.Vector3dVector(np.repeat(colors.reshape(-1, 3), 4, axis=0))
-    mesh.compute_vertex_normals()   # without normals Open3D's renderer takes ~30 ms per triangle
+    # explicit unit normals (the plane's): without normals Open3D's renderer takes ~30 ms per
+    # triangle, and normals computed by Open3D on tiny or flat faces can hold denormals / NaN
+    # that make software rasterisers 100 times slower
+    nrm = np.column_stack([-sx, -sy, np.ones_like(sx)])
+    nrm /= np.linalg.norm(nrm, axis=1, keepdims=True)
+    mesh.vertex_normals = o3d.utility.Vector3dVector(np.repeat(nrm, 4, axis=0))
     return mesh
 
 
 # --------------------------------------------------------------------------------------------
 # materials, cameras (shared by the window and the offscreen renderer)
 def _material(kind: str, scene: Scene):
+    return _material_kind(kind, scene.point_size)
+
+
+def _material_kind(kind: str, point_size: float = 2.0):
     from open3d.visualization import rendering
 
     m = rendering.MaterialRecord()
-    if kind == "lines":
-        m.shader = "unlitLine"
-        m.line_width = float(scene.line_width)
-    else:
-        m.shader = "defaultUnlit"
-        m.point_size = float(scene.point_size)
+    m.shader = "defaultUnlit"
+    m.point_size = float(point_size)
     return m
 
 
@@ -571,27 +578,26 @@ def top_view(scene: Scene, width: int, height: int, margin: float = 0.03) -> Top
     return TopView(cx - hw, cx + hw, cy - hh, cy + hh, width, height)
 
 
-def setup_camera(o3d_scene, scene: Scene, width: int, height: int, camera: str = "oblique") -> None:
-    """Point the camera of an Open3DScene: 'top' (orthographic, x right, y up, like the 2D
-    figures; nearly orthographic) or 'oblique' (perspective, from the south-west, 40 degrees above the horizon)."""
-    from open3d.visualization import rendering
-
+def camera_params(scene: Scene, width: int, height: int, camera: str = "oblique") -> dict:
+    """The camera as plain numbers: 'top' (nearly orthographic, x right, y up, like the 2D figures)
+    or 'oblique' (perspective, from the south-west, 40 degrees above the horizon)."""
     lo, hi = scene.bounds()
     center = (lo + hi) / 2.0
-    cam = o3d_scene.camera
     if camera == "top":
-        # a narrow perspective from far above, exact at the map's mid height and off by dz / dist
-        # elsewhere (0.3 % per metre on a 12 m map); it keeps the window's mouse zoom natural
         tv = top_view(scene, width, height)
         hh = (tv.y1 - tv.y0) / 2.0
         cx, cy = (tv.x0 + tv.x1) / 2.0, (tv.y0 + tv.y1) / 2.0
+        # a narrow perspective from far above (nearly orthographic: exact at the map's mid
+        # height, off by dz / dist elsewhere, 0.3 % per metre on a 12 m map); Filament on
+        # software Vulkan renders some flat scenes very slowly in a true orthographic projection
         fov = TOP_FOV_DEG
         dist = hh / np.tan(np.radians(fov / 2.0))
         zr = float(hi[2] - lo[2])
-        cam.set_projection(fov, width / height, max(dist - zr - 1.0, 0.1), dist + zr + 1.0,
-                           rendering.Camera.FovType.Vertical)
-        cam.look_at([cx, cy, center[2]], [cx, cy, center[2] + dist], [0.0, 1.0, 0.0])
-    elif camera == "oblique":
+        cz = float(center[2])
+        return {"projection": "perspective", "fov": fov, "aspect": width / height,
+                "near": max(dist - zr - 1.0, 0.1), "far": dist + zr + 1.0,
+                "center": [cx, cy, cz], "eye": [cx, cy, cz + dist], "up": [0.0, 1.0, 0.0]}
+    if camera == "oblique":
         radius = float(np.linalg.norm(hi - lo)) / 2.0 or 1.0
         fov = 40.0
         dist = radius / np.tan(np.radians(fov / 2.0)) * 0.8
@@ -599,10 +605,26 @@ def setup_camera(o3d_scene, scene: Scene, width: int, height: int, camera: str =
         d = d / np.linalg.norm(d) * np.cos(np.radians(40.0))
         d[2] = np.sin(np.radians(40.0))
         eye = center + d * dist
-        cam.set_projection(fov, width / height, 0.05, dist * 4.0, rendering.Camera.FovType.Vertical)
-        cam.look_at(center, eye, [0.0, 0.0, 1.0])
+        return {"projection": "perspective", "fov": fov, "aspect": width / height, "near": 0.05, "far": dist * 4.0,
+                "center": center.tolist(), "eye": eye.tolist(), "up": [0.0, 0.0, 1.0]}
+    raise CostMapError(f"camera '{camera}': expected 'top' or 'oblique'")
+
+
+def apply_camera(o3d_scene, params: dict) -> None:
+    from open3d.visualization import rendering
+
+    cam = o3d_scene.camera
+    if params["projection"] == "ortho":
+        cam.set_projection(rendering.Camera.Projection.Ortho, *params["frustum"])
     else:
-        raise CostMapError(f"camera '{camera}': expected 'top' or 'oblique'")
+        cam.set_projection(params["fov"], params["aspect"], params["near"], params["far"],
+                           rendering.Camera.FovType.Vertical)
+    cam.look_at(params["center"], params["eye"], params["up"])
+
+
+def setup_camera(o3d_scene, scene: Scene, width: int, height: int, camera: str = "oblique") -> None:
+    """Point the camera of an Open3DScene (see :func:`camera_params`)."""
+    apply_camera(o3d_scene, camera_params(scene, width, height, camera))
 
 
 # --------------------------------------------------------------------------------------------
@@ -664,56 +686,107 @@ class _QuietStdout:
 
 
 def render_image(scene: Scene, width: int = 1280, height: int = 960, camera: str = "oblique") -> np.ndarray:
-    """Render the 3D scene offscreen: uint8 RGB ``(height, width, 3)``."""
+    """Render the 3D scene offscreen: uint8 RGB ``(height, width, 3)``.
+
+    Each render runs in a short-lived worker process (about 1.5 s of start-up): Open3D's
+    renderer aborts the whole process when it cannot start, allows only one renderer at a time,
+    and on software Vulkan later frames of a long-lived renderer can take minutes. Set
+    ``ROUGHSENSE_RENDER_INPROCESS=1`` to render in this process instead (a GPU machine).
+    """
     if width < 16 or height < 16:
         raise CostMapError(f"render size {width} x {height}: expected at least 16 x 16 pixels")
-    check_offscreen()
-    geoms = scene.geometries()          # built before the renderer is touched
-    r = _renderer(int(width), int(height))
-    try:
-        for name, geom, kind in geoms:
-            r.scene.add_geometry(name, geom, _material(kind, scene))
-        setup_camera(r.scene, scene, int(width), int(height), camera)
-        img = np.asarray(r.render_to_image()).copy()
-    finally:
-        r.scene.clear_geometry()   # Filament aborts if materials outlive their renderables
-    return img[..., :3]
+    cam = camera_params(scene, int(width), int(height), camera)
+    if os.environ.get("ROUGHSENSE_RENDER_INPROCESS", "0") == "1":
+        check_offscreen()
+        return _render_now(scene.geometries, cam, int(width), int(height), scene.point_size)
+    return _render_in_worker(scene.geometries(), cam, int(width), int(height), scene.point_size)
 
 
-_RENDERER: dict = {}   # {"size": (w, h), "r": OffscreenRenderer}: Open3D allows one at a time
-
-
-def _renderer(width: int, height: int):
-    """The process's OffscreenRenderer, kept while renders keep the same size (Open3D allows
-    only one at a time: a second one alive aborts the process; creating one is slow)."""
-    import atexit
-
+def _render_now(make_geoms, cam: dict, width: int, height: int, point_size: float) -> np.ndarray:
+    """Render in this process. ``make_geoms()`` builds the Open3D geometries *after* the
+    renderer exists: meshes built before it render up to 50 times slower on software Vulkan."""
     import open3d as o3d
     from open3d.visualization import rendering
 
-    if _RENDERER.get("size") == (width, height):
-        return _RENDERER["r"]
-    if not _RENDERER:
-        atexit.register(_release_renderer)
-    _release_renderer()
     o3d.utility.set_verbosity_level(o3d.utility.VerbosityLevel.Error)
     with _QuietStdout():
         r = rendering.OffscreenRenderer(width, height)
-    _unlit_setup(r.scene)
-    _RENDERER.update(size=(width, height), r=r)
-    return r
-
-
-def _release_renderer() -> None:
-    r = _RENDERER.pop("r", None)
-    _RENDERER.pop("size", None)
-    _RENDERER["released"] = True
-    if r is not None:
-        r.scene.clear_geometry()
+    try:
+        _unlit_setup(r.scene)
+        for name, geom, kind in make_geoms():
+            r.scene.add_geometry(name, geom, _material_kind(kind, point_size))
+        apply_camera(r.scene, cam)
+        img = np.asarray(r.render_to_image()).copy()
+    finally:
+        r.scene.clear_geometry()   # Filament aborts if materials outlive their renderables
         del r
-        import gc
+    return img[..., :3]
 
-        gc.collect()
+
+def _render_in_worker(geoms, cam: dict, width: int, height: int, point_size: float) -> np.ndarray:
+    import json
+    import tempfile
+
+    arrays = {}
+    kinds = []
+    for i, (name, g, kind) in enumerate(geoms):
+        kinds.append([name, kind])
+        if kind == "points":
+            arrays[f"p{i}"] = np.asarray(g.points, np.float64)
+            arrays[f"c{i}"] = np.asarray(g.colors, np.float64)
+        else:
+            arrays[f"p{i}"] = np.asarray(g.vertices, np.float64)
+            arrays[f"t{i}"] = np.asarray(g.triangles, np.int32)
+            arrays[f"c{i}"] = np.asarray(g.vertex_colors, np.float64)
+            arrays[f"n{i}"] = np.asarray(g.vertex_normals, np.float64)
+    header = {"kinds": kinds, "camera": cam, "width": width, "height": height, "point_size": point_size}
+    with tempfile.TemporaryDirectory(prefix="roughsense-render-") as tmp:
+        src, dst = Path(tmp) / "scene.npz", Path(tmp) / "image.npy"
+        np.savez(src, header=np.array(json.dumps(header)), **arrays)
+        try:
+            proc = subprocess.run([sys.executable, "-m", "roughsense.viz", "--render-worker", str(src), str(dst)],
+                                  capture_output=True, text=True, timeout=900)
+        except subprocess.TimeoutExpired:
+            raise RenderError("Open3D's offscreen renderer did not finish within 900 s. " + INSTALL_HINT) from None
+        if proc.returncode != 0 or not dst.is_file():
+            lines = [ln.strip() for ln in (proc.stderr + proc.stdout).splitlines()
+                     if ln.strip() and "GLFW" not in ln]
+            why = "; ".join(lines[-3:]) if lines else f"exit status {proc.returncode}"
+            raise RenderError(f"Open3D's offscreen renderer failed (exit status {proc.returncode}: {why}). "
+                              + INSTALL_HINT)
+        return np.load(dst)
+
+
+def _worker_main(src: str, dst: str) -> int:
+    """Entry of the render worker: scene arrays in, image array out."""
+    import json
+
+    import open3d as o3d
+
+    with np.load(src) as z:
+        header = json.loads(str(z["header"]))
+        arrays = {k: z[k] for k in z.files if k != "header"}
+
+    def make_geoms():
+        geoms = []
+        for i, (name, kind) in enumerate(header["kinds"]):
+            z = arrays
+            if kind == "points":
+                g = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(z[f"p{i}"]))
+                g.colors = o3d.utility.Vector3dVector(z[f"c{i}"])
+                g.normals = o3d.utility.Vector3dVector(np.tile([0.0, 0.0, 1.0], (len(g.points), 1)))
+            else:
+                g = o3d.geometry.TriangleMesh(o3d.utility.Vector3dVector(z[f"p{i}"]),
+                                              o3d.utility.Vector3iVector(z[f"t{i}"]))
+                g.vertex_colors = o3d.utility.Vector3dVector(z[f"c{i}"])
+                g.vertex_normals = o3d.utility.Vector3dVector(z[f"n{i}"])
+            geoms.append((name, g, kind))
+        return geoms
+
+    img = _render_now(make_geoms, header["camera"], header["width"], header["height"], header["point_size"])
+    with open(dst, "wb") as fh:
+        np.save(fh, img)
+    return 0
 
 
 def legend_width(width: int, height: int) -> int:
@@ -979,3 +1052,9 @@ __all__ = ["Scene", "CostmapSource", "load_costmap_source", "read_trajectory", "
            "status_classes", "render_image", "render_composite", "render_png", "legend_image", "show_window",
            "top_view", "TopView", "NullViewer", "PngViewer", "WindowViewer", "make_viewer", "RenderError",
            "check_offscreen", "STATUS_VIEW", "VIEW_KEYS"]
+
+
+if __name__ == "__main__":  # the render worker: python -m roughsense.viz --render-worker IN OUT
+    if len(sys.argv) == 4 and sys.argv[1] == "--render-worker":
+        sys.exit(_worker_main(sys.argv[2], sys.argv[3]))
+    sys.exit("usage: python -m roughsense.viz --render-worker SCENE.npz IMAGE.npy")

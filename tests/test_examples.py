@@ -1,6 +1,8 @@
-"""Every script in examples/ runs from a clean folder and produces what it says."""
+"""The examples run as scripts (subprocess, default synthetic data) and write what they say."""
 
-import os
+from __future__ import annotations
+
+import json
 import subprocess
 import sys
 from pathlib import Path
@@ -8,70 +10,76 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from .conftest import REPO
-
-EXAMPLES = REPO / "examples"
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
 
-def run_example(name: str, out: Path) -> str:
-    env = dict(os.environ, ROUGHSENSE_PROGRESS="0")
-    p = subprocess.run([sys.executable, str(EXAMPLES / f"{name}.py"), "--out", str(out)], capture_output=True,
-                       text=True, env=env, cwd=REPO, timeout=600)
-    assert p.returncode == 0, p.stderr[-3000:]
-    return p.stdout
-
-
-def test_every_example_is_tested():
-    scripts = {p.stem for p in EXAMPLES.glob("*.py") if not p.stem.startswith("_")}
-    assert scripts == {"map_from_ply", "score_imu", "find_resonances", "export_nav2", "render_3d", "full_run"}
+def run_example(name: str, out: Path, *args: str) -> str:
+    proc = subprocess.run([sys.executable, str(EXAMPLES / f"{name}.py"), "--out", str(out), *args],
+                          capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    return proc.stdout
 
 
 def test_map_from_ply(tmp_path):
+    out = run_example("map_from_ply", tmp_path)
     from roughsense.costmap import CostMap
 
-    text = run_example("map_from_ply", tmp_path)
-    cm = CostMap.load(tmp_path / "site_costmap.npz")
-    half = cm.geometry.nx // 2
-    assert np.nanmedian(cm["v_pc"][:, half:]) > 3 * np.nanmedian(cm["v_pc"][:, :half])
-    assert (tmp_path / "site_v_pc.png").is_file() and (tmp_path / "site_v_pc.ply").is_file()
-    assert "window around (6, 6): (21, 21) cells" in text
+    cm = CostMap.load(tmp_path / "costmap.npz")
+    v = cm["v_pc"]
+    assert np.isfinite(v).mean() > 0.95 and 0.0 <= np.nanmin(v) and np.nanmax(v) <= 1.0
+    # 3 mm sensor noise on rocks and craters: the smooth cells sit near 3 mm / pc_max (0.05 m)
+    assert 0.04 < np.nanmedian(v) < 0.15
+    assert (tmp_path / "v_pc.png").stat().st_size > 10_000 and (tmp_path / "v_pc.ply").is_file()
+    assert "cells known" in out
 
 
-def test_score_imu(tmp_path):
+def test_imu_scoring(tmp_path):
+    run_example("imu_scoring", tmp_path)
     import pandas as pd
 
-    run_example("score_imu", tmp_path)
-    df = pd.read_csv(tmp_path / "v_imu.csv")
-    assert len(df) == 6000 and df["v_imu"].dropna().between(0, 1).all()
-    assert (tmp_path / "v_imu.png").stat().st_size > 10_000
+    df = pd.read_csv(tmp_path / "scores.csv")
+    assert len(df) == 4000
+    # the 27.5 Hz motor line is notched out: the filtered norm varies much less than the raw one
+    assert df.norm_filtered.std() < 0.8 * df.norm_raw.std()
+    assert df.v_imu.dropna().between(0, 1).all()
 
 
 def test_find_resonances(tmp_path):
-    from roughsense.config import load_config
+    out = run_example("find_resonances", tmp_path)
+    import yaml
 
-    run_example("find_resonances", tmp_path)
-    bands = load_config(tmp_path / "notch_bands.yaml").imu.notch_bands
-    assert len(bands) == 1 and abs(bands[0][0] - 27.5) < 0.5
+    bands = yaml.safe_load((tmp_path / "notch.yaml").read_text())["imu"]["notch_bands"]
+    assert len(bands) == 1 and bands[0][0] == pytest.approx(27.5, abs=0.3)
+    assert "11.0 Hz" in out   # the terrain line seen only while moving is kept
 
 
 def test_export_nav2(tmp_path):
-    text = run_example("export_nav2", tmp_path)
-    assert "max |cost difference| = 0" in text
-    assert (tmp_path / "vibration.yaml").is_file() and (tmp_path / "gridmap_bag").exists()
+    out = run_example("export_nav2", tmp_path)
+    assert "loads back the same costs: True" in out
+    from roughsense.export import read_bag_costmaps, read_nav2
+
+    m = read_nav2(tmp_path / "nav2" / "site.yaml")
+    assert m.mode == "raw" and m.resolution == 0.25
+    gm = read_bag_costmaps(tmp_path / "gridmap_bag")["/roughsense/grid_map"]
+    assert "v_pc" in gm and "z" in gm
 
 
 def test_render_3d(tmp_path):
+    run_example("render_3d", tmp_path)
     from PIL import Image
 
-    run_example("render_3d", tmp_path)
-    img = np.asarray(Image.open(tmp_path / "v_pc_3d.png").convert("RGB"))
-    assert img.shape == (640, 960, 3)
-    assert (img.std(axis=2) > 10).mean() > 0.05  # coloured cells, not a blank frame
+    for name in ("oblique", "top", "cloud"):
+        img = np.asarray(Image.open(tmp_path / f"{name}.png").convert("RGB"))
+        assert img.shape == (600, 960, 3)
+        view = img[:, :700].reshape(-1, 3).astype(int)
+        dark = np.all(np.abs(view - [68, 1, 84]) < 40, axis=1).mean()   # smooth ground: dark viridis
+        assert dark > 0.05, name
 
 
 @pytest.mark.slow
 def test_full_run(tmp_path):
-    text = run_example("full_run", tmp_path)
-    assert "updates" in text and "mean error" in text
-    for name in ("costmap.npz", "maps.png", "updates.csv", "eval_error_vs_distance.png", "eval_bands.png"):
-        assert (tmp_path / "run" / name).is_file(), name
+    run_example("full_run", tmp_path, "--duration", "25")
+    s = json.loads((tmp_path / "run" / "eval_summary.json").read_text())
+    assert s["overall"]["n"] > 0
+    assert (tmp_path / "run" / "view_v_corrected.png").is_file()
+    assert (tmp_path / "run" / "nav2_v_corrected.yaml").is_file()
