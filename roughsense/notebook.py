@@ -157,8 +157,12 @@ class RunView:
         names = [n for n in ("v_pc", "v_imu", "v_corrected") if n in self.costmap] or [self.costmap.default_layer()]
         xy = self.trajectory_xyz
         fig, axes = plt.subplots(1, len(names), figsize=(5.2 * len(names), 4.6), squeeze=False)
+        lo, hi = Scene(self.costmap, names[0], trajectory=xy).bounds()   # the part with data
+        pad = 4 * self.costmap.geometry.resolution
         for ax, n in zip(axes[0], names):
             draw_layer(ax, self.costmap, n, path_xy=None if xy is None else xy[:, :2])
+            ax.set_xlim(lo[0] - pad, hi[0] + pad)
+            ax.set_ylim(lo[1] - pad, hi[1] + pad)
             ax.set_title(n)
         fig.tight_layout()
         return fig
