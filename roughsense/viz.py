@@ -909,7 +909,7 @@ def show_window(scene: Scene, width: int = 1400, height: int = 900, title: str =
     widget.scene = rendering.Open3DScene(win.renderer)
     _unlit_setup(widget.scene)
     panel = gui.Vert(0.4 * em, gui.Margins(0.6 * em, 0.6 * em, 0.6 * em, 0.6 * em))
-    lw, lh = 260, 420
+    lw, lh = 240, 340
     legend = gui.ImageWidget(o3d.geometry.Image(legend_image(scene, lw, lh)))
     combo = gui.Combobox()
     views = scene.views
@@ -957,7 +957,7 @@ def show_window(scene: Scene, width: int = 1400, height: int = 900, title: str =
         rebuild(new)
 
     def on_key(ev):
-        if ev.type != gui.KeyEvent.DOWN:
+        if ev.type != gui.KeyEvent.Type.DOWN:
             return gui.Widget.EventCallbackResult.IGNORED
         k = ev.key
         names = {gui.KeyName.ONE: "1", gui.KeyName.TWO: "2", gui.KeyName.THREE: "3", gui.KeyName.FOUR: "4"}
