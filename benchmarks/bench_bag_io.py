@@ -17,10 +17,10 @@ from pathlib import Path
 
 import numpy as np
 
+from roughsense.core.records import CloudMap, ImuSample, Pose, Speed
 from roughsense.io.bag_reader import open_bag
 from roughsense.io.bag_writer import write_bag
 from roughsense.io.tf_tree import yaw_quaternion
-from roughsense.records import CloudMap, ImuSample, Pose, Speed
 
 
 def run(seconds: float):

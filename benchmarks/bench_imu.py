@@ -21,8 +21,15 @@ from pathlib import Path
 import numpy as np
 
 from roughsense.config import ImuConfig
+from roughsense.core.vibration import (
+    ImuScorer,
+    demo_imu,
+    design_filter,
+    observe_cell,
+    score_imu,
+    steady_state,
+)
 from roughsense.io.atomic import atomic_write_text
-from roughsense.vibration import ImuScorer, demo_imu, design_filter, observe_cell, score_imu, steady_state
 
 RESULTS = Path(__file__).resolve().parent / "results" / "imu.csv"
 FS = 200.0

@@ -3,7 +3,7 @@
     .venv/bin/python benchmarks/bench_rls.py
 
 The paper reports 234 ± 35 µs for its correction block (update + correcting the map, C++ on one
-Jetson Orin core). Printed: µs per update of roughsense.rls.Rls (pure-float step), of a plain
+Jetson Orin core). Printed: µs per update of roughsense.core.rls.Rls (pure-float step), of a plain
 numpy-matrix implementation of the same three equations (reference), and µs to correct maps of
 several sizes with Rls.predict.
 """
@@ -15,7 +15,7 @@ import time
 import numpy as np
 
 from roughsense.config import RlsConfig
-from roughsense.rls import Rls
+from roughsense.core.rls import Rls
 
 
 def numpy_reference_update(theta, P, v, y, lam=0.995):
@@ -46,7 +46,7 @@ def main(n: int = 100_000) -> None:
         theta, P = numpy_reference_update(theta, P, a, b)
     t_np = (time.perf_counter() - t0) / m * 1e6
 
-    print(f"RLS update (roughsense.rls, incl. RlsStep record): {t_rls:8.2f} us/update over {n} updates")
+    print(f"RLS update (roughsense.core.rls, incl. RlsStep record): {t_rls:8.2f} us/update over {n} updates")
     print(f"RLS update (plain numpy 2x2 reference):           {t_np:8.2f} us/update  "
           f"(ratio {t_np / t_rls:.1f}x slower)")
     print(f"final alpha={rls.alpha:.4f} beta={rls.beta:.4f} (true 0.6, 0.1); numpy ref alpha={theta[0]:.4f}")

@@ -13,7 +13,7 @@ drive) two subprocesses, one after the other, single-threaded (OMP_NUM_THREADS=1
   warm from the previous update (the first, cold, update reported apart; several passes with the
   cache cleared in between); a whole-map ``compute_roughness`` (batched, from raw points, coarse
   fill included); the correction ``clip(alpha V_pc + beta)`` of the map's global grid
-  (``roughsense.correction.apply_correction`` into a preallocated layer); peak memory; the
+  (``roughsense.core.correction.apply_correction`` into a preallocated layer); peak memory; the
   agreement with the Open3D engine on a block of cells.
 - **open3d loop** (``benchmarks/baseline_open3d.py``): per update, numpy masks over the whole cloud
   + numpy binning + ``segment_plane`` per cell (100 iterations); a whole-map pass, both with
@@ -109,11 +109,11 @@ def worker_ours(name: str, n_poses: int, passes: int, quick: bool) -> dict:
     import warnings
 
     from roughsense.config import Config
-    from roughsense.correction import apply_correction
-    from roughsense.grid import GridGeometry
-    from roughsense.predictor import LocalPredictor
-    from roughsense.rls import Rls
-    from roughsense.roughness import compute_roughness
+    from roughsense.core.correction import apply_correction
+    from roughsense.core.grid import GridGeometry
+    from roughsense.core.predictor import LocalPredictor
+    from roughsense.core.rls import Rls
+    from roughsense.core.roughness import compute_roughness
 
     warnings.simplefilter("ignore")
     cfg = Config()

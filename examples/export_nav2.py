@@ -13,8 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
-from roughsense import export
-from roughsense.costmap import CostMap
+from roughsense.core.costmap import CostMap
+from roughsense.io import export
 
 
 def main(argv=None) -> int:
@@ -30,7 +30,7 @@ def main(argv=None) -> int:
         sys.path.insert(0, str(Path(__file__).resolve().parent))
         from map_from_ply import synthetic_ply
 
-        from roughsense.mapping import map_cloud
+        from roughsense.app.mapping import map_cloud
 
         cm = map_cloud(synthetic_ply(out / "site.ply", n_points=60_000)).costmap
     layer = a.layer or cm.default_layer()

@@ -10,10 +10,10 @@ import argparse
 from pathlib import Path
 
 from roughsense.config import Config
+from roughsense.core.spectrum import bands_yaml, find_resonances
+from roughsense.core.vibration import demo_imu
 from roughsense.io.atomic import atomic_write_text
-from roughsense.plots_imu import plot_spectra
-from roughsense.spectrum import bands_yaml, find_resonances
-from roughsense.vibration import demo_imu
+from roughsense.viz.plots_imu import plot_spectra
 
 
 def main(argv=None) -> int:

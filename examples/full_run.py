@@ -9,12 +9,12 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from roughsense.demo import demo_config
-from roughsense.evaluate import evaluate_run
-from roughsense.export import write_nav2
-from roughsense.pipeline import run_bag
+from roughsense.app.demo import demo_config
+from roughsense.app.evaluate import evaluate_run
+from roughsense.app.pipeline import run_bag
+from roughsense.io.export import write_nav2
 from roughsense.simulate.run import simulate_run, write_run
-from roughsense.viz import Scene, load_costmap_source, render_png
+from roughsense.viz.scene3d import Scene, load_costmap_source, render_png
 
 
 def main(argv=None) -> int:

@@ -13,10 +13,10 @@ import numpy as np
 import pandas as pd
 
 from roughsense.config import Config
+from roughsense.core.vibration import demo_imu, propose_imu_max, score_imu
 from roughsense.io.atomic import atomic_write_text
 from roughsense.io.imu_csv import load_imu_run
-from roughsense.plots_imu import plot_imu_scores
-from roughsense.vibration import demo_imu, propose_imu_max, score_imu
+from roughsense.viz.plots_imu import plot_imu_scores
 
 
 def synthetic_csv(path: Path, seed: int = 0) -> Path:

@@ -11,9 +11,9 @@ from pathlib import Path
 
 import numpy as np
 
+from roughsense.app.mapping import map_cloud
 from roughsense.config import Config
 from roughsense.io.clouds import write_cloud
-from roughsense.mapping import map_cloud
 from roughsense.simulate.terrain import make_terrain
 
 

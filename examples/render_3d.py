@@ -11,8 +11,8 @@ import argparse
 import sys
 from pathlib import Path
 
-from roughsense.costmap import CostMap
-from roughsense.viz import Scene, render_png
+from roughsense.core.costmap import CostMap
+from roughsense.viz.scene3d import Scene, render_png
 
 
 def main(argv=None) -> int:
@@ -30,7 +30,7 @@ def main(argv=None) -> int:
         sys.path.insert(0, str(Path(__file__).resolve().parent))
         from map_from_ply import synthetic_ply
 
-        from roughsense.mapping import map_cloud
+        from roughsense.app.mapping import map_cloud
 
         cloud = synthetic_ply(out / "site.ply", n_points=60_000)
         cm = map_cloud(cloud).costmap

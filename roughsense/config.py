@@ -21,8 +21,8 @@ from typing import Any
 
 import yaml
 
-from .errors import ConfigError
-from .io.atomic import atomic_write_text
+from roughsense.errors import ConfigError
+from roughsense.io.atomic import atomic_write_text
 
 Check = Callable[[Any], "str | None"]
 

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from roughsense.records import CloudMap, ImuBatch, Pose, Speed
+from roughsense.core.records import CloudMap, ImuBatch, Pose, Speed
 
 
 def roughness_sigma(x):

@@ -1,12 +1,12 @@
 import numpy as np
 import pytest
 
-from roughsense.calibrate import propose_maxima
+from roughsense.app.calibrate import propose_maxima
 from roughsense.cli import main
 from roughsense.config import load_config
-from roughsense.costmap import CostMap
+from roughsense.core.costmap import CostMap
+from roughsense.core.grid import GridGeometry
 from roughsense.errors import CostMapError
-from roughsense.grid import GridGeometry
 
 
 def cm():

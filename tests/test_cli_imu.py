@@ -8,8 +8,8 @@ import pytest
 
 from roughsense.cli import main
 from roughsense.config import ImuConfig, load_config
+from roughsense.core.vibration import demo_imu, score_imu, speed_at
 from roughsense.io.imu_csv import read_imu_csv
-from roughsense.vibration import demo_imu, score_imu, speed_at
 
 
 def write_log(path, t, acc):

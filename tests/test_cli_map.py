@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from roughsense.cli import main
-from roughsense.costmap import CostMap
+from roughsense.core.costmap import CostMap
 from roughsense.io.clouds import write_cloud
 
 from .conftest import noisy_plane

@@ -1,9 +1,9 @@
 import numpy as np
 import pytest
 
-from roughsense.costmap import CostMap
+from roughsense.core.costmap import CostMap
+from roughsense.core.grid import GridGeometry
 from roughsense.errors import CostMapError, InputFileError
-from roughsense.grid import GridGeometry
 
 
 def make_map():

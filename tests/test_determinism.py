@@ -7,11 +7,11 @@ import warnings
 import numpy as np
 import pytest
 
-from roughsense.cells import CellCloud
 from roughsense.config import Config
-from roughsense.grid import GridGeometry
-from roughsense.predictor import LocalPredictor
-from roughsense.roughness import compute_roughness
+from roughsense.core.cells import CellCloud
+from roughsense.core.grid import GridGeometry
+from roughsense.core.predictor import LocalPredictor
+from roughsense.core.roughness import compute_roughness
 
 from .test_predictor import terrain
 
@@ -129,7 +129,7 @@ def test_whole_map_independent_of_chunking(chunk):
     pts = flat_terrain(9, size=4.0, n=20_000)
     cloud = CellCloud(pts, 0.25)
     whole = compute_roughness(cloud, CFG)
-    from roughsense.roughness import _engine, _fit_chunked
+    from roughsense.core.roughness import _engine, _fit_chunked
 
     fits = _fit_chunked(_engine("batched"), cloud, cloud.ranges(cloud.geometry), 0.0, True, CFG, progress=True,
                         chunk_cells=chunk)
@@ -142,9 +142,9 @@ def test_threads_give_identical_bits():
     """The multi-threaded whole-map kernel computes every cell with the same routine and generator."""
     import numpy as np
 
-    from roughsense.cells import CellCloud
     from roughsense.config import Config
-    from roughsense.roughness import fit_batched
+    from roughsense.core.cells import CellCloud
+    from roughsense.core.roughness import fit_batched
 
     rng = np.random.default_rng(3)
     n = 200_000

@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 
 from roughsense.config import Config
-from roughsense.estimator import BLOCKS, Estimator
-from roughsense.records import CloudMap, ImuBatch, Pose, Speed
-from roughsense.vibration import score_imu
+from roughsense.core.estimator import BLOCKS, Estimator
+from roughsense.core.records import CloudMap, ImuBatch, Pose, Speed
+from roughsense.core.vibration import score_imu
 
 from .synth import make_map, make_run
 

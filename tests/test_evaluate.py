@@ -4,7 +4,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from roughsense.evaluate import band_tests, error_by_distance, evaluate, overall, pair_errors
+from roughsense.app.evaluate import band_tests, error_by_distance, evaluate, overall, pair_errors
 
 
 def hand_log():

@@ -22,7 +22,7 @@ def run_example(name: str, out: Path, *args: str) -> str:
 
 def test_map_from_ply(tmp_path):
     out = run_example("map_from_ply", tmp_path)
-    from roughsense.costmap import CostMap
+    from roughsense.core.costmap import CostMap
 
     cm = CostMap.load(tmp_path / "costmap.npz")
     v = cm["v_pc"]
@@ -56,7 +56,7 @@ def test_find_resonances(tmp_path):
 def test_export_nav2(tmp_path):
     out = run_example("export_nav2", tmp_path)
     assert "loads back the same costs: True" in out
-    from roughsense.export import read_bag_costmaps, read_nav2
+    from roughsense.io.export import read_bag_costmaps, read_nav2
 
     m = read_nav2(tmp_path / "nav2" / "site.yaml")
     assert m.mode == "raw" and m.resolution == 0.25

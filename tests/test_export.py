@@ -6,10 +6,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from roughsense import export as E
 from roughsense.cli import main
-from roughsense.costmap import CostMap
-from roughsense.grid import GridGeometry
+from roughsense.core.costmap import CostMap
+from roughsense.core.grid import GridGeometry
+from roughsense.io import export as E
 
 
 def make_costmap(seed: int = 0) -> CostMap:

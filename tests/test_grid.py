@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from roughsense.grid import GridGeometry, cell_keys, window_cells
+from roughsense.core.grid import GridGeometry, cell_keys, window_cells
 
 
 def test_keys_floor_including_negative():

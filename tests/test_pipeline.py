@@ -5,11 +5,11 @@ import json
 import numpy as np
 import pytest
 
+from roughsense.app.pipeline import RunError, run_bag, run_records
 from roughsense.cli import main
 from roughsense.config import Config
-from roughsense.costmap import CostMap
+from roughsense.core.costmap import CostMap
 from roughsense.io.bag_writer import ros_messages, write_bag, write_messages
-from roughsense.pipeline import RunError, run_bag, run_records
 
 from .synth import make_run
 
@@ -133,7 +133,7 @@ def test_cli_missing_bag(tmp_path, capsys):
 
 
 def test_run_error_carries_partial_result(records, tmp_path, monkeypatch):
-    import roughsense.estimator as est_mod
+    import roughsense.core.estimator as est_mod
 
     calls = {"n": 0}
     orig = est_mod.Estimator._pose

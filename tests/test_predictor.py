@@ -5,13 +5,13 @@ import warnings
 import numpy as np
 import pytest
 
-from roughsense import _kernels as K
-from roughsense.cells import CellCloud
 from roughsense.config import Config
+from roughsense.core import kernels as K
+from roughsense.core.cells import CellCloud
+from roughsense.core.grid import GridGeometry, cell_keys
+from roughsense.core.predictor import LocalPredictor
+from roughsense.core.roughness import compute_roughness
 from roughsense.errors import PointCloudError
-from roughsense.grid import GridGeometry, cell_keys
-from roughsense.predictor import LocalPredictor
-from roughsense.roughness import compute_roughness
 
 FIELDS = ("rmse", "v_pc", "n_points", "inlier_ratio", "normal", "slope_deg", "z", "status", "filled")
 

@@ -1,4 +1,4 @@
-"""RLS correction: the paper's three equations and the safeguards (roughsense.rls)."""
+"""RLS correction: the paper's three equations and the safeguards (roughsense.core.rls)."""
 
 from __future__ import annotations
 
@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from roughsense.config import Config, RlsConfig
+from roughsense.core.rls import Rls
 from roughsense.errors import ConfigError
-from roughsense.rls import Rls
 
 
 def _spd(P: np.ndarray) -> bool:

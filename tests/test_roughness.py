@@ -5,11 +5,11 @@ import warnings
 import numpy as np
 import pytest
 
-from roughsense.cells import CellCloud
 from roughsense.config import Config
+from roughsense.core.cells import CellCloud
+from roughsense.core.grid import GridGeometry
+from roughsense.core.roughness import STATUS, compute_roughness
 from roughsense.errors import PointCloudError
-from roughsense.grid import GridGeometry
-from roughsense.roughness import STATUS, compute_roughness
 
 from .conftest import noisy_plane
 

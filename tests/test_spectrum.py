@@ -6,8 +6,7 @@ import numpy as np
 import pytest
 
 from roughsense.config import ImuConfig, load_config
-from roughsense.errors import ImuDataError
-from roughsense.spectrum import (
+from roughsense.core.spectrum import (
     Peak,
     band_for,
     bands_yaml,
@@ -17,7 +16,8 @@ from roughsense.spectrum import (
     merge_bands,
     welch_spectrum,
 )
-from roughsense.vibration import demo_imu, design_notch
+from roughsense.core.vibration import demo_imu, design_notch
+from roughsense.errors import ImuDataError
 
 
 def recordings(seed, motor_hz=27.5, extra_hz=12.0, dur=30.0):
@@ -107,7 +107,7 @@ def test_prominence_is_local():
     f = np.arange(0, 100.5, 0.5)
     psd = 10 ** (-(f / 10.0))  # 1 dB per Hz falling floor
     psd[f == 40.0] *= 10 ** 1.5  # +15 dB line
-    from roughsense.spectrum import Spectrum
+    from roughsense.core.spectrum import Spectrum
 
     peaks = find_spectral_peaks(Spectrum(f, psd, fs, 10, 10.0), prominence_db=10.0)
     assert [p.freq for p in peaks] == pytest.approx([40.0], abs=0.3)

@@ -11,8 +11,7 @@ import pytest
 from scipy import signal
 
 from roughsense.config import Config, ImuConfig, load_config
-from roughsense.errors import FilterDesignError, ImuDataError
-from roughsense.vibration import (
+from roughsense.core.vibration import (
     ImuScorer,
     demo_imu,
     design_filter,
@@ -24,6 +23,7 @@ from roughsense.vibration import (
     steady_state,
     window_std,
 )
+from roughsense.errors import FilterDesignError, ImuDataError
 
 REPO = Path(__file__).resolve().parents[1]
 BOREALTC = Path(os.environ.get("ROUGHSENSE_BOREALTC", Path(__file__).resolve().parents[2] / "shared" / "data" / "borealtc"))

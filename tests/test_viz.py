@@ -6,10 +6,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from roughsense import viz
 from roughsense.cli import main
-from roughsense.costmap import CostMap
-from roughsense.grid import GridGeometry
+from roughsense.core.costmap import CostMap
+from roughsense.core.grid import GridGeometry
+from roughsense.viz import scene3d as viz
 
 VIRIDIS_0 = np.array([68, 1, 84])      # viridis(0.0)
 VIRIDIS_1 = np.array([253, 231, 37])   # viridis(1.0)

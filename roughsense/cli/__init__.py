@@ -35,7 +35,7 @@ def _format_warning(message, category, filename, lineno, line=None):  # noqa: AR
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from .. import __version__
+    from roughsense import __version__
 
     parser = argparse.ArgumentParser(
         prog="roughsense",
@@ -51,7 +51,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from ..errors import RoughSenseError
+    from roughsense.errors import RoughSenseError
 
     parser = build_parser()
     args = parser.parse_args(argv)

@@ -16,9 +16,9 @@ def add_arguments(p):
 
 
 def run(args) -> int:
-    from ..calibrate import propose_maxima
-    from ..costmap import CostMap
-    from ..io.atomic import atomic_write_text
+    from roughsense.app.calibrate import propose_maxima
+    from roughsense.core.costmap import CostMap
+    from roughsense.io.atomic import atomic_write_text
 
     src = Path(args.source)
     path = src / "costmap.npz" if src.is_dir() else src

@@ -11,7 +11,7 @@ def add_arguments(p):
 
 
 def run(args) -> int:
-    from ..config import describe, load_config, save_config
+    from roughsense.config import describe, load_config, save_config
 
     cfg = load_config(args.config)
     if args.output:

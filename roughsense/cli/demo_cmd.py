@@ -10,7 +10,7 @@ DESCRIPTION = ("Simulates a rover run (terrain, raycast LiDAR map, IMU), writes 
 
 
 def add_arguments(p):
-    from ..simulate.terrain import TERRAINS
+    from roughsense.simulate.terrain import TERRAINS
 
     p.add_argument("-o", "--output", metavar="OUTDIR", default="roughsense-demo", help="output folder")
     p.add_argument("--terrain", choices=TERRAINS + ("all",), default="lunalab",
@@ -25,8 +25,8 @@ def add_arguments(p):
 def run(args) -> int:
     from pathlib import Path
 
-    from ..demo import demo_config, run_demo
-    from ..simulate.terrain import TERRAINS
+    from roughsense.app.demo import demo_config, run_demo
+    from roughsense.simulate.terrain import TERRAINS
 
     terrains = TERRAINS if args.terrain == "all" else (args.terrain,)
     cfg = demo_config(args.config)

@@ -23,7 +23,7 @@ def run(args) -> int:
 
 
 def report_evaluation(outdir, max_shift=None, bands=None, output=None):
-    from ..evaluate import evaluate_run
+    from roughsense.app.evaluate import evaluate_run
 
     ev = evaluate_run(outdir, max_shift=max_shift, edges=bands)
     o = ev.overall

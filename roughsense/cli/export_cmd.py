@@ -31,9 +31,9 @@ def add_arguments(p):
 
 
 def run(args) -> int:
-    from ..errors import CostMapError
-    from ..export import FORMATS, export
-    from ..viz import load_costmap_source
+    from roughsense.errors import CostMapError
+    from roughsense.io.export import FORMATS, export
+    from roughsense.viz.scene3d import load_costmap_source
 
     if args.format not in FORMATS:
         raise CostMapError(f"unknown export format '{args.format}' (expected one of {', '.join(FORMAT_CHOICES)})")

@@ -26,12 +26,12 @@ def run(args) -> int:
     import numpy as np
     import pandas as pd
 
-    from ..config import load_config, save_config
-    from ..errors import ImuDataError
-    from ..io.atomic import atomic_path, atomic_write_text
-    from ..io.imu_csv import load_imu_run
-    from ..plots_imu import plot_imu_scores
-    from ..vibration import ImuScores, observe_cell, propose_imu_max, score_imu
+    from roughsense.config import load_config, save_config
+    from roughsense.core.vibration import ImuScores, observe_cell, propose_imu_max, score_imu
+    from roughsense.errors import ImuDataError
+    from roughsense.io.atomic import atomic_path, atomic_write_text
+    from roughsense.io.imu_csv import load_imu_run
+    from roughsense.viz.plots_imu import plot_imu_scores
 
     cfg = load_config(args.config)
     if args.speed and args.constant_speed is not None:

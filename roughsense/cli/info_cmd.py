@@ -17,18 +17,18 @@ def add_arguments(p):
 
 
 def run(args) -> int:
-    from ..io.bag_reader import bag_info
+    from roughsense.io.bag_reader import bag_info
 
     info = bag_info(args.bag)
     print(info.to_text())
     if args.csv:
-        from ..io.atomic import atomic_write_text
+        from roughsense.io.atomic import atomic_write_text
 
         atomic_write_text(args.csv, info.table().to_csv(index=False))
         print(f"wrote {args.csv}")
     if args.check:
-        from ..config import load_config
-        from ..io.bag_reader import open_bag
+        from roughsense.config import load_config
+        from roughsense.io.bag_reader import open_bag
 
         cfg = load_config(args.config)
         with open_bag(args.bag, cfg.bag) as bag:

@@ -23,8 +23,8 @@ def add_arguments(p):
 
 
 def run(args) -> int:
-    from ..config import load_config, save_config
-    from ..mapping import map_cloud
+    from roughsense.app.mapping import map_cloud
+    from roughsense.config import load_config, save_config
 
     cfg = load_config(args.config)
     out = Path(args.output)

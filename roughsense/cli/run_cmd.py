@@ -19,8 +19,8 @@ def add_arguments(p):
 
 
 def run(args) -> int:
-    from ..config import load_config
-    from ..pipeline import RunError, run_bag
+    from roughsense.app.pipeline import RunError, run_bag
+    from roughsense.config import load_config
 
     cfg = load_config(args.config)
     try:
@@ -34,7 +34,7 @@ def run(args) -> int:
         raise
     print_report(res, args.output)
     if args.evaluate:
-        from .evaluate_cmd import report_evaluation
+        from roughsense.cli.evaluate_cmd import report_evaluation
 
         report_evaluation(args.output)
     return 0

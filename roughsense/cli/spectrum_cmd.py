@@ -21,11 +21,11 @@ def add_arguments(p):
 def run(args) -> int:
     import pandas as pd
 
-    from ..config import load_config, save_config
-    from ..io.atomic import atomic_path, atomic_write_text
-    from ..io.imu_csv import read_imu_csv
-    from ..plots_imu import plot_spectra
-    from ..spectrum import bands_yaml, find_resonances
+    from roughsense.config import load_config, save_config
+    from roughsense.core.spectrum import bands_yaml, find_resonances
+    from roughsense.io.atomic import atomic_path, atomic_write_text
+    from roughsense.io.imu_csv import read_imu_csv
+    from roughsense.viz.plots_imu import plot_spectra
 
     cfg = load_config(args.config)
     a = read_imu_csv(args.stationary, cfg.imu_csv, cfg.imu)

@@ -25,7 +25,7 @@ def add_arguments(p):
 
 
 def run(args) -> int:
-    from ..viz import Scene, load_costmap_source, render_png, show_window
+    from roughsense.viz.scene3d import Scene, load_costmap_source, render_png, show_window
 
     src = load_costmap_source(args.source)
     scene = Scene.from_source(src, layer=args.layer, cloud=args.cloud)

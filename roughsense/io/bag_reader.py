@@ -3,15 +3,15 @@
 Built on ``rosbags.highlevel.AnyReader``. Topics and frames come from ``cfg.bag``
 (:class:`~roughsense.config.BagConfig`: the paper's ``/livox/imu``, ``/cloud_map``, ``/tf`` +
 ``/tf_static`` for map → base_footprint or ``/odom``, ``/cmd_vel`` or the odometry twist for
-the speed). The source yields typed records of :mod:`roughsense.records` in time order:
+the speed). The source yields typed records of :mod:`roughsense.core.records` in time order:
 
-- :class:`~roughsense.records.ImuSample` (or :class:`~roughsense.records.ImuBatch` with
+- :class:`~roughsense.core.records.ImuSample` (or :class:`~roughsense.core.records.ImuBatch` with
   ``records(batch_imu=True)``) — linear acceleration of every ``sensor_msgs/Imu`` message;
-- :class:`~roughsense.records.Pose` — map → base, resolved through the TF chain
+- :class:`~roughsense.core.records.Pose` — map → base, resolved through the TF chain
   (e.g. map → odom → base_footprint, any depth, through the lowest common ancestor);
-- :class:`~roughsense.records.Speed` — ``|linear.x|`` of ``/cmd_vel`` (Twist or TwistStamped) or
+- :class:`~roughsense.core.records.Speed` — ``|linear.x|`` of ``/cmd_vel`` (Twist or TwistStamped) or
   the norm of the odometry twist's linear velocity;
-- :class:`~roughsense.records.CloudMap` — the decoded ``PointCloud2`` map (finite points only), in
+- :class:`~roughsense.core.records.CloudMap` — the decoded ``PointCloud2`` map (finite points only), in
   the map frame (transformed by TF when the cloud is published in another frame).
 
 Time semantics
@@ -60,12 +60,12 @@ from pathlib import Path
 
 import numpy as np
 
-from ..config import BagConfig
-from ..errors import BagError, InputFileError, PointCloudError
-from ..records import CloudMap, ImuBatch, ImuSample, Pose, Speed
-from .pointcloud2 import decode_pointcloud2
-from .rosmsg import stamp_ns, typestore
-from .tf_tree import IDENTITY, TfTree, apply, compose
+from roughsense.config import BagConfig
+from roughsense.core.records import CloudMap, ImuBatch, ImuSample, Pose, Speed
+from roughsense.errors import BagError, InputFileError, PointCloudError
+from roughsense.io.pointcloud2 import decode_pointcloud2
+from roughsense.io.rosmsg import stamp_ns, typestore
+from roughsense.io.tf_tree import IDENTITY, TfTree, apply, compose
 
 IMU_TYPES = ("sensor_msgs/msg/Imu",)
 CLOUD_TYPES = ("sensor_msgs/msg/PointCloud2",)
@@ -288,7 +288,7 @@ class BagSource:
     def records(self, batch_imu: bool = False, max_batch: int = 1000) -> Iterator:
         """Time-ordered records of the run (see the module doc). Each call reads the bag again and
         starts a fresh :attr:`report`. With ``batch_imu`` consecutive IMU samples come as
-        :class:`~roughsense.records.ImuBatch` (at most ``max_batch`` samples each)."""
+        :class:`~roughsense.core.records.ImuBatch` (at most ``max_batch`` samples each)."""
         if self._reader is None:
             raise BagError(f"bag {self.path} is closed")
         self.report = BagReport(path=str(self.path))

@@ -46,12 +46,12 @@ from pathlib import Path
 
 import numpy as np
 
-from ..config import BagConfig
-from ..errors import BagError
-from ..records import CloudMap, ImuBatch, ImuSample, Pose, Speed
-from .pointcloud2 import encode_pointcloud2
-from .rosmsg import make_header, s_to_ns, typestore
-from .tf_tree import IDENTITY, Transform, compose, inverse
+from roughsense.config import BagConfig
+from roughsense.core.records import CloudMap, ImuBatch, ImuSample, Pose, Speed
+from roughsense.errors import BagError
+from roughsense.io.pointcloud2 import encode_pointcloud2
+from roughsense.io.rosmsg import make_header, s_to_ns, typestore
+from roughsense.io.tf_tree import IDENTITY, Transform, compose, inverse
 
 #: fmt argument -> (ROS version, storage)
 WRITE_FORMATS: dict[str, tuple[int, str]] = {"ros2": (2, "sqlite3"), "ros2-sqlite3": (2, "sqlite3"),

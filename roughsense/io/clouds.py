@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import InputFileError, PointCloudError
+from roughsense.errors import InputFileError, PointCloudError
 
 OPEN3D_SUFFIXES = (".ply", ".pcd", ".xyz", ".xyzn", ".xyzrgb", ".pts")
 NUMPY_SUFFIXES = (".npy",)
@@ -101,7 +101,7 @@ def write_cloud(path: str | os.PathLike, points: np.ndarray, colors: np.ndarray 
     """Write points (and optional RGB in [0, 1]) with Open3D, atomically; float64 is kept."""
     import open3d as o3d
 
-    from .atomic import atomic_path
+    from roughsense.io.atomic import atomic_path
 
     pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.asarray(points, dtype=np.float64)))
     if colors is not None:

@@ -7,8 +7,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import CostMapError
-from .atomic import atomic_path
+from roughsense.errors import CostMapError
+from roughsense.io.atomic import atomic_path
 
 UNKNOWN_RGB = (0.75, 0.75, 0.75)
 

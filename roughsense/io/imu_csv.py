@@ -36,7 +36,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import ImuDataError, InputFileError
+from roughsense.errors import ImuDataError, InputFileError
 
 TIME_SCALE = {"s": 1.0, "ms": 1e-3, "us": 1e-6, "ns": 1e-9}
 ACCEL_SCALE = {"m/s^2": 1.0, "g": 9.80665}
@@ -207,7 +207,7 @@ def _clean(t: np.ndarray, values: np.ndarray, rep: CsvReport, max_gap: float, wh
 def read_imu_csv(path: str | os.PathLike, csv_cfg=None, imu_cfg=None) -> ImuLog:
     """Read, check and clean an IMU CSV file (columns and units from ``csv_cfg``; rate and gap
     limits from ``imu_cfg``). Raises ImuDataError / InputFileError; warns ImuDataWarning on repairs."""
-    from ..config import ImuConfig, ImuCsvConfig
+    from roughsense.config import ImuConfig, ImuCsvConfig
 
     csv_cfg = csv_cfg or ImuCsvConfig()
     imu_cfg = imu_cfg or ImuConfig()
@@ -245,7 +245,7 @@ def read_imu_csv(path: str | os.PathLike, csv_cfg=None, imu_cfg=None) -> ImuLog:
 
 def read_speed_csv(path: str | os.PathLike, csv_cfg=None, max_gap: float = math.inf) -> SpeedLog:
     """Read a speed CSV: the mean of the absolute values of ``imu_csv.speed_columns`` [m/s]."""
-    from ..config import ImuCsvConfig
+    from roughsense.config import ImuCsvConfig
 
     csv_cfg = csv_cfg or ImuCsvConfig()
     df = _read_table(path, "speed")
@@ -265,7 +265,7 @@ def read_speed_csv(path: str | os.PathLike, csv_cfg=None, max_gap: float = math.
 
 def speed_for(imu: ImuLog, speed: SpeedLog) -> np.ndarray:
     """The speed log interpolated to the IMU stamps (held at its ends), with coverage checks."""
-    from ..vibration import speed_at
+    from roughsense.core.vibration import speed_at
 
     if speed.t[-1] < imu.t[0] or speed.t[0] > imu.t[-1]:
         raise ImuDataError(f"{speed.report.path} covers {speed.t[0]:.3f}-{speed.t[-1]:.3f} s but "
@@ -281,7 +281,7 @@ def speed_for(imu: ImuLog, speed: SpeedLog) -> np.ndarray:
 
 def load_imu_run(imu_path, speed_path=None, cfg=None, constant_speed: float | None = None) -> ImuRun:
     """IMU log plus speed at its stamps: from ``speed_path`` (a speed CSV) or a constant [m/s]."""
-    from ..config import Config
+    from roughsense.config import Config
 
     cfg = cfg or Config()
     imu = read_imu_csv(imu_path, cfg.imu_csv, cfg.imu)

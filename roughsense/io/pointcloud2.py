@@ -22,8 +22,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import PointCloudError
-from .rosmsg import make_header, stamp_ns
+from roughsense.errors import PointCloudError
+from roughsense.io.rosmsg import make_header, stamp_ns
 
 #: PointField datatype code -> numpy type (sensor_msgs/PointField constants).
 DATATYPES: dict[int, np.dtype] = {

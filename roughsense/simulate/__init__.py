@@ -11,10 +11,10 @@ Modules: :mod:`.terrain` (heightfields, hidden response gain, ground truth, path
 :mod:`.rover` (Leo Rover-like body, IMU, stationary recording), :mod:`.run` (a whole run, writing).
 """
 
-from .lidar import LidarParams, LidarScanner, VoxelMap
-from .rover import RoverParams, simulate_stationary
-from .run import SimRun, load_truth, simulate_run, write_run, write_truth
-from .terrain import TERRAINS, CellTruth, Terrain, make_terrain
+from roughsense.simulate.lidar import LidarParams, LidarScanner, VoxelMap
+from roughsense.simulate.rover import RoverParams, simulate_stationary
+from roughsense.simulate.run import SimRun, load_truth, simulate_run, write_run, write_truth
+from roughsense.simulate.terrain import TERRAINS, CellTruth, Terrain, make_terrain
 
 __all__ = ["TERRAINS", "CellTruth", "Terrain", "make_terrain", "LidarParams", "LidarScanner", "VoxelMap",
            "RoverParams", "simulate_stationary", "SimRun", "simulate_run", "write_run", "write_truth", "load_truth"]

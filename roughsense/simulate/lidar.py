@@ -8,7 +8,7 @@ taken from the sensor's true pose and placed in the map with the *estimated* pos
 from the truth by a slowly drifting offset (an Ornstein-Uhlenbeck process of a few mm to cm and
 hundredths of a degree) plus a small per-scan jitter — the localisation error of a SLAM system.
 Scans are accumulated in a voxel map (centroid of the points in each cubic voxel, fixed lattice,
-deterministic order) that is published periodically as a :class:`~roughsense.records.CloudMap`
+deterministic order) that is published periodically as a :class:`~roughsense.core.records.CloudMap`
 holding the whole map so far, like RTAB-Map's ``/cloud_map``.
 """
 
@@ -19,9 +19,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import ConfigError
-from ..records import CloudMap
-from .terrain import Terrain
+from roughsense.core.records import CloudMap
+from roughsense.errors import ConfigError
+from roughsense.simulate.terrain import Terrain
 
 
 @dataclass(frozen=True)

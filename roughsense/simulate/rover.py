@@ -30,10 +30,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import ConfigError
-from ..records import ImuBatch
-from .lidar import PoseTrack
-from .terrain import Terrain
+from roughsense.core.records import ImuBatch
+from roughsense.errors import ConfigError
+from roughsense.simulate.lidar import PoseTrack
+from roughsense.simulate.terrain import Terrain
 
 G = 9.80665
 

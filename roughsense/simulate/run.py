@@ -18,11 +18,18 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import ConfigError
-from ..records import CloudMap, ImuBatch, Pose, Speed
-from .lidar import Drift, LidarParams, LidarScanner, estimated, simulate_map
-from .rover import PathGeom, RoverParams, imu_output, motor_vibration, plan_motion, simulate_body
-from .terrain import TERRAINS, CellTruth, Terrain, make_terrain
+from roughsense.core.records import CloudMap, ImuBatch, Pose, Speed
+from roughsense.errors import ConfigError
+from roughsense.simulate.lidar import Drift, LidarParams, LidarScanner, estimated, simulate_map
+from roughsense.simulate.rover import (
+    PathGeom,
+    RoverParams,
+    imu_output,
+    motor_vibration,
+    plan_motion,
+    simulate_body,
+)
+from roughsense.simulate.terrain import TERRAINS, CellTruth, Terrain, make_terrain
 
 T0 = 1.7e9  # start time of simulated runs [s since the epoch] (bags carry realistic stamps)
 
@@ -92,7 +99,7 @@ def simulate_run(terrain: str | Terrain = "lunalab", speed: float = 0.3, seed: i
     0.3 m/s (80 s, 23 m) about 11 s, the mine (every ray returns) about 18 s; ``write_run`` adds
     1-3 s (bags of 80-380 MB: the whole map is republished every 2 s, as RTAB-Map does).
     """
-    from .. import progress as prog
+    from roughsense.app import progress as prog
 
     if not (isinstance(speed, (int, float)) and math.isfinite(speed) and 0.01 <= speed <= 3.0):
         raise ConfigError(f"speed = {speed!r}: expected 0.01 to 3 m/s")
@@ -192,7 +199,7 @@ def truth_description(run: SimRun) -> dict:
 
 def write_truth(run: SimRun, outdir: str | os.PathLike) -> dict[str, Path]:
     """Ground truth as ``truth.npz`` (cell layers, heightfield, path, true poses) and ``truth.json``."""
-    from ..io.atomic import atomic_path, atomic_write_text
+    from roughsense.io.atomic import atomic_path, atomic_write_text
 
     out = Path(outdir)
     out.mkdir(parents=True, exist_ok=True)
@@ -223,7 +230,7 @@ def _json_default(o):
 
 def load_truth(path: str | os.PathLike) -> CellTruth:
     """Read the per-cell truth back from a ``truth.npz`` written by :func:`write_truth`."""
-    from ..errors import InputFileError
+    from roughsense.errors import InputFileError
 
     p = Path(path)
     if p.is_dir():
@@ -268,9 +275,9 @@ def write_run(run: SimRun, outdir: str | os.PathLike, fmt: str = "ros2", cfg=Non
     ``truth.npz`` and ``truth.json`` (see :func:`write_truth`). ``cfg`` is a
     :class:`~roughsense.config.BagConfig` (default topics). Returns the paths by name.
     """
-    from ..config import BagConfig
-    from ..io.bag_writer import WRITE_FORMATS, write_bag
-    from .rover import simulate_stationary
+    from roughsense.config import BagConfig
+    from roughsense.io.bag_writer import WRITE_FORMATS, write_bag
+    from roughsense.simulate.rover import simulate_stationary
 
     if fmt not in WRITE_FORMATS:
         raise ConfigError(f"bag format {fmt!r}: expected one of {', '.join(WRITE_FORMATS)}")

@@ -27,7 +27,7 @@ Kinds of ground, built by :func:`make_terrain` (seeded and deterministic):
              rock slab (stiff).
 
 Ground truth: :meth:`Terrain.true_roughness` is the RMSE of the heightfield about its
-least-squares plane within each grid cell (the lattice of :mod:`roughsense.grid`: cell
+least-squares plane within each grid cell (the lattice of :mod:`roughsense.core.grid`: cell
 ``(kx, ky)`` covers ``[kx*res, (kx+1)*res) x [ky*res, (ky+1)*res)``), computed from the
 heightfield, never from LiDAR.
 """
@@ -39,7 +39,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import ConfigError
+from roughsense.errors import ConfigError
 
 TERRAINS = ("lunalab", "lakeshore", "mine")
 
@@ -192,7 +192,7 @@ class Terrain:
 
     # -- ground truth -----------------------------------------------------------------------
     def true_roughness(self, resolution: float = 0.25, min_fill: float = 0.9) -> CellTruth:
-        """Per-cell truth on the lattice of :mod:`roughsense.grid` (see :class:`CellTruth`).
+        """Per-cell truth on the lattice of :mod:`roughsense.core.grid` (see :class:`CellTruth`).
 
         Roughness is the RMSE [m] of the heightfield samples of a cell about their least-squares
         plane ``z = a x + b y + c``. Cells with fewer than ``min_fill`` of a full cell's samples,

@@ -46,10 +46,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .costmap import CostMap
-from .errors import BagError, CostMapError, InputFileError
-from .grid import GridGeometry
-from .io.atomic import atomic_path, atomic_write_text
+from roughsense.core.costmap import CostMap
+from roughsense.core.grid import GridGeometry
+from roughsense.errors import BagError, CostMapError, InputFileError
+from roughsense.io.atomic import atomic_path, atomic_write_text
 
 #: Layers holding normalised scores in [0, 1]: exported as cost = 100 * value.
 SCORE_LAYERS = ("v_pc", "v_imu", "v_corrected")

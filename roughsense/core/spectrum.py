@@ -27,7 +27,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .errors import ImuDataError
+from roughsense.errors import ImuDataError
 
 PROMINENCE_WINDOW = 5.0  # Hz: a peak's prominence is measured against the spectrum within this distance
 MOVING_PROMINENCE_FACTOR = 0.5  # the moving spectrum's terrain broadband raises the floor under the rover's lines

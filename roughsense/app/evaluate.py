@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from .errors import InputFileError
+from roughsense.errors import InputFileError
 
 BANDS = ("short", "medium", "long")
 
@@ -171,12 +171,12 @@ class Evaluation:
     meta: dict = field(default_factory=dict)
 
     def plot_error_vs_distance(self, path=None, ax=None):
-        from .plots_eval import plot_error_vs_distance
+        from roughsense.viz.plots_eval import plot_error_vs_distance
 
         return plot_error_vs_distance({self.label or "run": self.by_distance}, path=path, ax=ax)
 
     def plot_bands(self, path=None):
-        from .plots_eval import plot_bands
+        from roughsense.viz.plots_eval import plot_bands
 
         return plot_bands({self.label or "run": (self.pairs, self.bands)}, path=path)
 
@@ -185,8 +185,8 @@ class Evaluation:
                 "timing": self.timing.to_dict(orient="records"), **self.meta}
 
     def write(self, outdir: str | os.PathLike, prefix: str = "eval") -> list[Path]:
-        from .costmap import _jsonable
-        from .io.atomic import atomic_write_text
+        from roughsense.core.costmap import _jsonable
+        from roughsense.io.atomic import atomic_write_text
 
         out = Path(outdir)
         out.mkdir(parents=True, exist_ok=True)
@@ -222,7 +222,7 @@ def read_run(outdir: str | os.PathLike) -> tuple[pd.DataFrame, pd.DataFrame, flo
     missing = [str(p.name) for p in need.values() if not p.is_file()]
     if missing:
         raise InputFileError(f"run folder {d} lacks {', '.join(missing)} (expected the output of `roughsense run`)")
-    from .config import load_config
+    from roughsense.config import load_config
 
     try:
         upd = pd.read_csv(need["updates"])
@@ -238,6 +238,6 @@ def read_run(outdir: str | os.PathLike) -> tuple[pd.DataFrame, pd.DataFrame, flo
 
 
 def evaluate_run(outdir: str | os.PathLike, max_shift: int | None = None, edges=None, label: str = "") -> Evaluation:
-    """Evaluate a run folder written by :meth:`roughsense.pipeline.RunResult.write`."""
+    """Evaluate a run folder written by :meth:`roughsense.app.pipeline.RunResult.write`."""
     upd, pred, res = read_run(outdir)
     return evaluate(upd, pred, res, max_shift, edges, label or Path(outdir).name)

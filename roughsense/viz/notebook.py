@@ -1,6 +1,6 @@
 """Jupyter helpers: cost maps and runs display inline, 2D and 3D, without a desktop.
 
-    >>> from roughsense.notebook import show_3d, show_map, open_run
+    >>> from roughsense.viz.notebook import show_3d, show_map, open_run
     >>> costmap                                   # a CostMap displays as its 2D figure (_repr_png_)
     >>> show_map(costmap, "v_pc", path_xy=traj)   # a matplotlib Figure of one layer
     >>> show_3d(costmap, "v_corrected")           # the offscreen Open3D render, as an inline image
@@ -21,8 +21,15 @@ from pathlib import Path
 
 import numpy as np
 
-from .costmap import CostMap
-from .viz import STATUS_VIEW, Scene, cell_colors, load_costmap_source, png_bytes, render_composite
+from roughsense.core.costmap import CostMap
+from roughsense.viz.scene3d import (
+    STATUS_VIEW,
+    Scene,
+    cell_colors,
+    load_costmap_source,
+    png_bytes,
+    render_composite,
+)
 
 
 def _scene(obj, layer=None, cloud=None, trajectory=None, **kw) -> Scene:
@@ -35,7 +42,7 @@ def _scene(obj, layer=None, cloud=None, trajectory=None, **kw) -> Scene:
         src = load_costmap_source(obj)
         obj, trajectory = src.costmap, src.trajectory if trajectory is None else trajectory
     if cloud is not None and not isinstance(cloud, np.ndarray):
-        from .io.clouds import read_cloud
+        from roughsense.io.clouds import read_cloud
 
         cloud = read_cloud(cloud).points
     return Scene(obj, layer or "", cloud=cloud, trajectory=trajectory, **kw)
@@ -58,7 +65,7 @@ def show_3d(obj, layer: str | None = None, cloud=None, trajectory=None, width: i
 
 def show_map(costmap: CostMap, layer: str | None = None, path_xy=None, **kw):
     """The 2D figure of one layer (a matplotlib Figure; Jupyter shows it inline)."""
-    from .plots import plot_costmap
+    from roughsense.viz.figures import plot_costmap
 
     return plot_costmap(costmap, layer or costmap.default_layer(), path_xy=path_xy, **kw)
 
@@ -68,7 +75,7 @@ def plotly_3d(obj, layer: str | None = None, trajectory=None, max_cells: int = 4
     try:
         import plotly.graph_objects as go
     except ImportError:
-        from .errors import RoughSenseError
+        from roughsense.errors import RoughSenseError
 
         raise RoughSenseError("plotly_3d needs plotly (pip install plotly); show_3d works without it") from None
     sc = _scene(obj, layer, None, trajectory)
@@ -152,7 +159,7 @@ class RunView:
         matplotlib.use("Agg", force=False)
         import matplotlib.pyplot as plt
 
-        from .plots import draw_layer
+        from roughsense.viz.figures import draw_layer
 
         names = [n for n in ("v_pc", "v_imu", "v_corrected") if n in self.costmap] or [self.costmap.default_layer()]
         xy = self.trajectory_xyz

@@ -13,8 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .costmap import CostMap
-from .errors import CostMapError
+from roughsense.core.costmap import CostMap
+from roughsense.errors import CostMapError
 
 
 @dataclass(frozen=True)

@@ -9,7 +9,7 @@ outlines of the cells the rover observed. The terrain is either
 - the cost map's own cells: one square per cell lying on the cell's fitted plane (``z`` plus the
   ``normal_x/y/z`` layers when present, else flat at ``z``) — light, and it needs nothing else.
 
-Colours are exactly those of the 2D figures (:mod:`roughsense.plots`): ``viridis`` over [0, 1] for
+Colours are exactly those of the 2D figures (:mod:`roughsense.viz.figures`): ``viridis`` over [0, 1] for
 the scores (dark purple = smooth, yellow = strong vibration), unknown cells light grey, the
 trajectory crimson, observed cells outlined in white. Everything is drawn unlit so a colour on
 screen reads directly against the colour bar.
@@ -20,7 +20,7 @@ screen reads directly against the colour bar.
 
 The offscreen renderer needs a GPU driver or software Vulkan (``libvulkan1`` +
 ``mesa-vulkan-drivers`` on Debian/Ubuntu). Each offscreen render runs in a short-lived worker
-process (``python -m roughsense.viz --render-worker``, about 1.5 s): Open3D aborts the whole
+process (``python -m roughsense.viz.scene3d --render-worker``, about 1.5 s): Open3D aborts the whole
 process when its renderer cannot start (the worker's failure becomes a :class:`RenderError`
 saying what to install), allows one renderer at a time, and on software Vulkan the later frames
 of a long-lived renderer can take minutes. ``ROUGHSENSE_RENDER_INPROCESS=1`` renders in-process
@@ -37,11 +37,11 @@ from pathlib import Path
 
 import numpy as np
 
-from .costmap import CostMap
-from .errors import CostMapError, InputFileError, RoughSenseError
-from .io.atomic import atomic_path
-from .io.costmap_ply import UNKNOWN_RGB, layer_colors
-from .plots import CMAP, LAYER_LABELS, UNIT_LAYERS
+from roughsense.core.costmap import CostMap
+from roughsense.errors import CostMapError, InputFileError, RoughSenseError
+from roughsense.io.atomic import atomic_path
+from roughsense.io.costmap_ply import UNKNOWN_RGB, layer_colors
+from roughsense.viz.figures import CMAP, LAYER_LABELS, UNIT_LAYERS
 
 STATUS_VIEW = "status"
 #: keys of the interactive window -> view
@@ -238,7 +238,7 @@ class Scene:
             if cloud is None:
                 raise InputFileError(f"no map cloud (map.ply / map.pcd) beside {src.costmap_path}")
         if cloud is not None and not isinstance(cloud, np.ndarray):
-            from .io.clouds import read_cloud
+            from roughsense.io.clouds import read_cloud
 
             cloud = read_cloud(cloud).points
         return cls(src.costmap, layer or "", cloud=cloud, trajectory=src.trajectory, **kw)
@@ -744,7 +744,7 @@ def _render_in_worker(geoms, cam: dict, width: int, height: int, point_size: flo
         src, dst = Path(tmp) / "scene.npz", Path(tmp) / "image.npy"
         np.savez(src, header=np.array(json.dumps(header)), **arrays)
         try:
-            proc = subprocess.run([sys.executable, "-m", "roughsense.viz", "--render-worker", str(src), str(dst)],
+            proc = subprocess.run([sys.executable, "-m", "roughsense.viz.scene3d", "--render-worker", str(src), str(dst)],
                                   capture_output=True, text=True, timeout=900)
         except subprocess.TimeoutExpired:
             raise RenderError("Open3D's offscreen renderer did not finish within 900 s. " + INSTALL_HINT) from None
@@ -1054,7 +1054,7 @@ __all__ = ["Scene", "CostmapSource", "load_costmap_source", "read_trajectory", "
            "check_offscreen", "STATUS_VIEW", "VIEW_KEYS"]
 
 
-if __name__ == "__main__":  # the render worker: python -m roughsense.viz --render-worker IN OUT
+if __name__ == "__main__":  # the render worker: python -m roughsense.viz.scene3d --render-worker IN OUT
     if len(sys.argv) == 4 and sys.argv[1] == "--render-worker":
         sys.exit(_worker_main(sys.argv[2], sys.argv[3]))
-    sys.exit("usage: python -m roughsense.viz --render-worker SCENE.npz IMAGE.npy")
+    sys.exit("usage: python -m roughsense.viz.scene3d --render-worker SCENE.npz IMAGE.npy")

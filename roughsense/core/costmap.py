@@ -24,9 +24,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import CostMapError, InputFileError
-from .grid import GridGeometry
-from .io.atomic import atomic_path
+from roughsense.core.grid import GridGeometry
+from roughsense.errors import CostMapError, InputFileError
+from roughsense.io.atomic import atomic_path
 
 FORMAT_VERSION = 1
 
@@ -171,19 +171,19 @@ class CostMap:
         return cls(GridGeometry.from_dict(header["geometry"]), layers, header.get("meta", {}))
 
     def save_png(self, path, layer: str = "v_pc", **kw) -> Path:
-        from .plots import plot_costmap
+        from roughsense.viz.figures import plot_costmap
 
         return plot_costmap(self, layer, path=path, **kw)
 
     def save_ply(self, path, layer: str = "v_pc", **kw) -> Path:
-        from .io.costmap_ply import write_costmap_ply
+        from roughsense.io.costmap_ply import write_costmap_ply
 
         return write_costmap_ply(self, path, layer, **kw)
 
     def _repr_png_(self):  # Jupyter: a cost map displays as its figure
         import io
 
-        from .plots import plot_costmap
+        from roughsense.viz.figures import plot_costmap
 
         fig = plot_costmap(self, self.default_layer())
         buf = io.BytesIO()

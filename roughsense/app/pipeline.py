@@ -1,7 +1,7 @@
-"""Replay a recorded run through the :class:`~roughsense.estimator.Estimator`, time it, show
+"""Replay a recorded run through the :class:`~roughsense.core.estimator.Estimator`, time it, show
 progress, and write every output.
 
-    >>> from roughsense.pipeline import run_bag
+    >>> from roughsense.app.pipeline import run_bag
     >>> result = run_bag("run_0.3ms.mcap", cfg, outdir="out/")   # or run_records(records, cfg)
     >>> result.costmap["v_corrected"], result.updates, result.timing
 
@@ -10,7 +10,7 @@ an earlier file): ``costmap.npz`` (all layers), ``maps.png`` (V_pc | V_imu obser
 with the driven path), ``rls.png`` (alpha, beta and the observations over time),
 ``costmap_v_corrected.ply``, ``cells.csv`` (known cells), ``updates.csv`` (one row per update),
 ``predictions.csv`` (the predictions made at each update for the cells around the rover: the
-input of :mod:`roughsense.evaluate`), ``trajectory.csv``, ``timing.csv`` (per-block time per update,
+input of :mod:`roughsense.app.evaluate`), ``trajectory.csv``, ``timing.csv`` (per-block time per update,
 like the paper's Table I), ``config.yaml`` (resolved) and ``summary.json``. A run stopped by
 Ctrl-C or by an error midway still writes all of these for what was processed, with
 ``"partial": true`` and the reason in ``summary.json``.
@@ -26,11 +26,11 @@ from pathlib import Path
 
 import numpy as np
 
-from .config import Config, save_config
-from .costmap import CostMap, _jsonable
-from .errors import RoughSenseError
-from .estimator import Estimator
-from .io.atomic import atomic_write_text
+from roughsense.config import Config, save_config
+from roughsense.core.costmap import CostMap, _jsonable
+from roughsense.core.estimator import Estimator
+from roughsense.errors import RoughSenseError
+from roughsense.io.atomic import atomic_write_text
 
 
 class RunError(RoughSenseError):
@@ -107,7 +107,7 @@ class RunResult:
             w.append(cm.save(out / "costmap.npz"))
             w.append(_csv(self.cells, out / "cells.csv"))
             if plots:
-                from .plots import plot_rls, plot_run_maps
+                from roughsense.viz.figures import plot_rls, plot_run_maps
 
                 traj = self.trajectory[["x", "y"]].to_numpy()
                 w.append(plot_run_maps(cm, traj, out / "maps.png", partial=self.partial))
@@ -132,7 +132,7 @@ def run_records(records, cfg: Config | None = None, source: str = "<records>", t
     """Feed records (in time order) through a new Estimator. Ctrl-C or an error midway gives a
     partial result (``partial=True``) instead of losing what was processed; the error is re-raised
     after the outputs are written by the caller only if ``stop_on_error``."""
-    from .progress import bar
+    from roughsense.app.progress import bar
 
     cfg = cfg or Config()
     est = Estimator(cfg, engine)
@@ -174,7 +174,7 @@ def run_bag(path: str | os.PathLike, cfg: Config | None = None, outdir: str | os
     ``result.problems``. Ctrl-C midway writes the partial outputs and then re-raises
     KeyboardInterrupt.
     """
-    from .io.bag_reader import open_bag
+    from roughsense.io.bag_reader import open_bag
 
     cfg = cfg or Config()
     with open_bag(path, cfg.bag) as bag:

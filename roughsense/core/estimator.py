@@ -1,11 +1,11 @@
 """The online core (what the original ROS 2 node did), without ROS and without I/O.
 
-Feed time-ordered records (:mod:`roughsense.records`) to :meth:`Estimator.feed`. Each time a pose
+Feed time-ordered records (:mod:`roughsense.core.records`) to :meth:`Estimator.feed`. Each time a pose
 puts the rover in a new grid cell (past a small hysteresis, so that a rover standing on a border
 does not flip between two cells), one update runs:
 
 1. **observation** — V_imu of the cell just left, from the IMU samples taken while in it
-   (:func:`roughsense.vibration.observe_cell`: only complete windows taken while moving, at least
+   (:func:`roughsense.core.vibration.observe_cell`: only complete windows taken while moving, at least
    ``estimator.min_samples`` of them);
 2. **correction** — RLS update with that cell's V_pc and V_imu, then
    ``V_corrected = alpha V_pc + beta`` over every known cell of the global map;
@@ -26,13 +26,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .config import Config
-from .costmap import CostMap
-from .grid import GridGeometry, cell_keys
-from .predictor import LocalPredictor
-from .records import CloudMap, ImuBatch, ImuSample, Pose, Speed
-from .rls import Rls
-from .vibration import ImuScorer, observe_cell
+from roughsense.config import Config
+from roughsense.core.costmap import CostMap
+from roughsense.core.grid import GridGeometry, cell_keys
+from roughsense.core.predictor import LocalPredictor
+from roughsense.core.records import CloudMap, ImuBatch, ImuSample, Pose, Speed
+from roughsense.core.rls import Rls
+from roughsense.core.vibration import ImuScorer, observe_cell
 
 GLOBAL_LAYERS = ("v_pc", "v_pc_raw", "v_imu", "v_imu_raw", "v_corrected", "observed", "n_points", "z",
                  "slope_deg", "inlier_ratio", "filled", "n_samples", "alpha", "beta")

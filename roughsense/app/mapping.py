@@ -1,6 +1,6 @@
 """Cost map from an exported, accumulated SLAM map (PLY/PCD/XYZ/...): the offline entry point.
 
-    >>> from roughsense.mapping import map_cloud
+    >>> from roughsense.app.mapping import map_cloud
     >>> result = map_cloud("site.ply")                 # whole map
     >>> result = map_cloud("site.ply", pose=(3, 1, 0)) # the 5 m window around a rover pose
     >>> result.costmap["v_pc"]                          # float32 (ny, nx), NaN = unknown
@@ -14,11 +14,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .cells import CellCloud
-from .config import Config
-from .costmap import CostMap
-from .errors import PointCloudError
-from .roughness import RoughnessResult, compute_roughness
+from roughsense.config import Config
+from roughsense.core.cells import CellCloud
+from roughsense.core.costmap import CostMap
+from roughsense.core.roughness import RoughnessResult, compute_roughness
+from roughsense.errors import PointCloudError
 
 
 @dataclass
@@ -43,7 +43,7 @@ class MapResult:
 def map_cloud(source: str | os.PathLike | np.ndarray, cfg: Config | None = None, pose: tuple | None = None,
               engine: str | None = None, progress: bool | None = None) -> MapResult:
     """V_pc cost map of a cloud file or an (n, 3) array: whole map, or the window around ``pose``."""
-    from .io.clouds import read_cloud
+    from roughsense.io.clouds import read_cloud
 
     cfg = cfg or Config()
     t0 = time.perf_counter()

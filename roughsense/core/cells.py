@@ -11,9 +11,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import _kernels as K
-from .errors import PointCloudError
-from .grid import GridGeometry
+from roughsense.core import kernels as K
+from roughsense.core.grid import GridGeometry
+from roughsense.errors import PointCloudError
 
 
 class CellCloud:

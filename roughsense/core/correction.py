@@ -1,5 +1,5 @@
 """The map correction ``V_corrected = clip(alpha * V_pc + beta, 0, 1)`` over a whole cost-map
-layer, without allocating: the estimator-facing fast path of :meth:`roughsense.rls.Rls.predict`.
+layer, without allocating: the estimator-facing fast path of :meth:`roughsense.core.rls.Rls.predict`.
 
 ``apply_correction(v_pc, alpha, beta, out)`` writes into a preallocated ``out`` of the layer's
 shape (float32 layers stay float32; NaN = unknown stays NaN, as ``np.clip`` propagates NaN).

@@ -32,11 +32,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import _kernels as K
-from .cells import CellCloud
-from .config import Config
-from .errors import PointCloudError
-from .grid import GridGeometry
+from roughsense.config import Config
+from roughsense.core import kernels as K
+from roughsense.core.cells import CellCloud
+from roughsense.core.grid import GridGeometry
+from roughsense.errors import PointCloudError
 
 STATUS = {"ok": K.OK, "empty": K.EMPTY, "sparse": K.SPARSE, "degenerate": K.DEGENERATE}
 
@@ -85,7 +85,7 @@ class RoughnessResult:
         }
 
     def to_costmap(self, meta: dict | None = None):
-        from .costmap import CostMap
+        from roughsense.core.costmap import CostMap
 
         return CostMap(self.geometry, self.layers(), meta=dict(meta or {}, **self.stats))
 
@@ -212,7 +212,7 @@ def compute_roughness(cloud: CellCloud | np.ndarray, cfg: Config | None = None, 
 
 def _fit_chunked(fit, cloud, ranges, zr, cell_min_mode, cfg, progress, chunk_cells: int = 20000) -> CellFits:
     """Fit in chunks of cells with a progress bar (results do not depend on the chunking)."""
-    from .progress import bar, enabled
+    from roughsense.app.progress import bar, enabled
 
     rstart, rbeg, rend, kx, ky = ranges
     C = rstart.shape[0] - 1

@@ -2,9 +2,9 @@
 
 For each terrain and speed: simulate a Leo-Rover-like run (:mod:`roughsense.simulate`), write it
 as a real ROS 2 bag with its ground truth, find the rover's own vibration line from the
-stationary recording against the moving one (:func:`roughsense.spectrum.find_resonances`), replay
-the bag through the online estimator (:func:`roughsense.pipeline.run_bag`) with the notch bands
-found, evaluate the predictions against the later observations (:mod:`roughsense.evaluate`) and
+stationary recording against the moving one (:func:`roughsense.core.spectrum.find_resonances`), replay
+the bag through the online estimator (:func:`roughsense.app.pipeline.run_bag`) with the notch bands
+found, evaluate the predictions against the later observations (:mod:`roughsense.app.evaluate`) and
 compare V_pc with the true terrain roughness the simulator knows. A summary table (CSV and
 Markdown, with the paper's figures beside ours) and the figures are written to ``outdir``.
 """
@@ -20,9 +20,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from .config import Config, load_config
-from .costmap import _jsonable
-from .io.atomic import atomic_write_text
+from roughsense.config import Config, load_config
+from roughsense.core.costmap import _jsonable
+from roughsense.io.atomic import atomic_write_text
 
 #: The paper's overall mean errors (point cloud only -> corrected) and improvement, for reference.
 PAPER = {"lunalab": (0.091, 0.049, 46), "lakeshore": (0.169, 0.045, 73), "mine": (0.109, 0.082, 25)}
@@ -68,13 +68,13 @@ def truth_agreement(costmap, truth, max_distance: float | None = None, path_xy=N
 def run_one(outdir: Path, terrain: str, speed: float, seed: int, cfg: Config, fmt: str = "ros2",
             progress: bool | None = None, log=print) -> dict:
     """Simulate, write, find the notch, replay, evaluate one run; returns its summary row."""
-    from .evaluate import evaluate_run
-    from .pipeline import run_bag
-    from .plots_eval import plot_truth_agreement
-    from .plots_imu import plot_spectra
-    from .simulate.rover import simulate_stationary
-    from .simulate.run import simulate_run, write_run
-    from .spectrum import find_resonances
+    from roughsense.app.evaluate import evaluate_run
+    from roughsense.app.pipeline import run_bag
+    from roughsense.core.spectrum import find_resonances
+    from roughsense.simulate.rover import simulate_stationary
+    from roughsense.simulate.run import simulate_run, write_run
+    from roughsense.viz.plots_eval import plot_truth_agreement
+    from roughsense.viz.plots_imu import plot_spectra
 
     d = Path(outdir)
     t0 = time.perf_counter()
@@ -122,8 +122,8 @@ def run_one(outdir: Path, terrain: str, speed: float, seed: int, cfg: Config, fm
 def run_demo(outdir: str | os.PathLike = "roughsense-demo", terrains=("lunalab",), speeds=(0.3,), seed: int = 0,
              cfg: Config | None = None, fmt: str = "ros2", progress: bool | None = None, log=print) -> DemoResult:
     """Run the demo for every terrain x speed; write ``summary.csv``, ``summary.md`` and figures."""
-    from .evaluate import evaluate_run
-    from .plots_eval import plot_error_vs_distance
+    from roughsense.app.evaluate import evaluate_run
+    from roughsense.viz.plots_eval import plot_error_vs_distance
 
     cfg = cfg or demo_config()
     out = Path(outdir)

@@ -59,8 +59,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .config import RlsConfig
-from .errors import ConfigError
+from roughsense.config import RlsConfig
+from roughsense.errors import ConfigError
 
 #: ``RlsStep.reason`` values.
 REASONS = ("updated", "gated", "gate_released", "nonfinite")

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .io.atomic import atomic_path
+from roughsense.io.atomic import atomic_path
 
 UNKNOWN_COLOR = "#d9d9d9"
 CMAP = "viridis"
@@ -112,7 +112,7 @@ def plot_run_maps(costmap, path_xy=None, path=None, partial: bool = False):
     if known.any():  # crop to the known area (+ a margin) so that the maps are readable
         rr, cc = np.nonzero(known)
         m = 2
-        from .grid import GridGeometry
+        from roughsense.core.grid import GridGeometry
 
         sub = GridGeometry(g.resolution, (g.index0[0] + max(cc.min() - m, 0), g.index0[1] + max(rr.min() - m, 0)),
                            (min(rr.max() + m, g.ny - 1) - max(rr.min() - m, 0) + 1,

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .plots import _mpl, save_figure
+from roughsense.viz.figures import _mpl, save_figure
 
 
 def plot_error_vs_distance(runs: dict, path=None, ax=None):

@@ -1,6 +1,6 @@
 """Local V_pc prediction around the rover, reusing per-cell results whose points did not change.
 
-The accumulated map is held as a :class:`~roughsense.cells.CellCloud` (points sorted by cell), so
+The accumulated map is held as a :class:`~roughsense.core.cells.CellCloud` (points sorted by cell), so
 an update touches only the cells of its window, never the whole cloud.
 
 Batched engine (the default): the cache is a set of arrays with one row per cell of the cloud's
@@ -27,11 +27,18 @@ import math
 
 import numpy as np
 
-from . import _kernels as K
-from .cells import CellCloud
-from .config import Config
-from .grid import GridGeometry, window_cells
-from .roughness import ENGINES, CellFits, RoughnessResult, _fill_from_coarse, _result, fit_batched
+from roughsense.config import Config
+from roughsense.core import kernels as K
+from roughsense.core.cells import CellCloud
+from roughsense.core.grid import GridGeometry, window_cells
+from roughsense.core.roughness import (
+    ENGINES,
+    CellFits,
+    RoughnessResult,
+    _fill_from_coarse,
+    _result,
+    fit_batched,
+)
 
 _FIELDS = ("rmse", "n_points", "inlier_ratio", "normal", "z", "status")
 

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .io.atomic import atomic_path
+from roughsense.io.atomic import atomic_path
 
 MAX_POINTS = 20000  # longer series are drawn as a per-bucket min/max envelope
 

@@ -47,7 +47,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from .errors import FilterDesignError, ImuDataError
+from roughsense.errors import FilterDesignError, ImuDataError
 
 GRAVITY = 9.80665  # m/s^2, standard gravity
 
@@ -312,7 +312,7 @@ class ImuScorer:
 
     def __init__(self, imu_cfg=None):
         if imu_cfg is None:
-            from .config import ImuConfig
+            from roughsense.config import ImuConfig
 
             imu_cfg = ImuConfig()
         self.cfg = imu_cfg
