@@ -54,7 +54,7 @@ def fit_binned(o3d, spts, keys, starts, cfg, probability, zref=None, max_cells=N
     if max_cells is not None and ncell > max_cells:
         idx = np.unique(np.linspace(0, ncell - 1, max_cells).astype(np.int64))
     for c in idx:
-        p = spts[starts[c]:starts[c + 1]]
+        p = spts[starts[c] : starts[c + 1]]
         used += p.shape[0]
         z = p[:, 2]
         p = p[z <= (z.min() if zref is None else zref) + g.height_cut]

@@ -28,7 +28,9 @@ def run(seconds: float):
     recs = [ImuSample(i / 200, *rng.normal(0, 1, 3)) for i in range(int(seconds * 200))]
     for i in range(int(seconds * 20)):
         phi = 0.05 * i
-        recs.append(Pose(i / 20, 10 * math.cos(phi), 10 * math.sin(phi), 0.0, *yaw_quaternion(phi + math.pi / 2)))
+        recs.append(
+            Pose(i / 20, 10 * math.cos(phi), 10 * math.sin(phi), 0.0, *yaw_quaternion(phi + math.pi / 2))
+        )
     recs += [Speed(i / 10, 0.5) for i in range(int(seconds * 10))]
     pts = rng.uniform(-20, 20, (int(seconds) * 20_000, 3))
     recs += [CloudMap(float(k), pts[: (k + 1) * 20_000]) for k in range(int(seconds))]
@@ -49,8 +51,10 @@ def main(seconds: float = 30.0) -> None:
             with open_bag(p) as bag:
                 n = sum(1 for _ in bag.records(batch_imu=True))
             tr = time.perf_counter() - t0
-            print(f"{fmt:10s} write {tw:6.2f} s   read {tr:6.2f} s ({n} records; {seconds / tr:6.1f}x real time; "
-                  f"{n_imu / tr:8.0f} IMU msg/s overall, {n_pts / tr / 1e6:6.1f} M cloud points/s)")
+            print(
+                f"{fmt:10s} write {tw:6.2f} s   read {tr:6.2f} s ({n} records; {seconds / tr:6.1f}x real time; "
+                f"{n_imu / tr:8.0f} IMU msg/s overall, {n_pts / tr / 1e6:6.1f} M cloud points/s)"
+            )
 
 
 if __name__ == "__main__":

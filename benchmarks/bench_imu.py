@@ -46,7 +46,7 @@ def _scipy_reference(t, acc, speed, cfg, n):
     for i in range(n):
         y = np.empty(3)
         for a in range(3):
-            r, zi[a] = signal.sosfilt(sos, acc[i:i + 1, a], zi=zi[a])
+            r, zi[a] = signal.sosfilt(sos, acc[i : i + 1, a], zi=zi[a])
             y[a] = r[0]
         win = np.roll(win, -1)
         win[-1] = np.linalg.norm(y) / max(abs(speed[i]), cfg.speed_eps)
@@ -56,8 +56,15 @@ def _scipy_reference(t, acc, speed, cfg, n):
 
 def _row(name, n, seconds, err=float("nan"), note=""):
     us = seconds / n * 1e6
-    return {"case": name, "samples": n, "seconds": round(seconds, 6), "us_per_sample": round(us, 4),
-            "x_realtime": round((n / FS) / seconds, 1), "max_abs_diff_vs_batch": err, "note": note}
+    return {
+        "case": name,
+        "samples": n,
+        "seconds": round(seconds, 6),
+        "us_per_sample": round(us, 4),
+        "x_realtime": round((n / FS) / seconds, 1),
+        "max_abs_diff_vs_batch": err,
+        "note": note,
+    }
 
 
 def run(quick: bool = False) -> list[dict]:
@@ -86,9 +93,9 @@ def run(quick: bool = False) -> list[dict]:
         got = np.empty((n, 2))
         t0 = time.perf_counter()
         for i in range(0, n, chunk):
-            p = sc.push(t[i:i + chunk], acc[i:i + chunk], speed[i:i + chunk])
-            got[i:i + chunk, 0] = p.norm_filtered
-            got[i:i + chunk, 1] = p.v_imu_raw
+            p = sc.push(t[i : i + chunk], acc[i : i + chunk], speed[i : i + chunk])
+            got[i : i + chunk, 0] = p.norm_filtered
+            got[i : i + chunk, 1] = p.v_imu_raw
         sec = time.perf_counter() - t0
         rows.append(_row(f"streaming push, chunks of {chunk}", n, sec, diff(got), "returns ImuScores arrays"))
 
@@ -101,15 +108,29 @@ def run(quick: bool = False) -> list[dict]:
         r = sc.push_one(tl[i], a[0], a[1], a[2], sl[i])
         res[i, 0] = r[1]
         res[i, 1] = r[3]
-    rows.append(_row("streaming push_one (1 sample)", n, time.perf_counter() - t0, diff(res),
-                     "tuple of floats, no arrays"))
+    rows.append(
+        _row(
+            "streaming push_one (1 sample)",
+            n,
+            time.perf_counter() - t0,
+            diff(res),
+            "tuple of floats, no arrays",
+        )
+    )
 
     m = min(n, 4000 if quick else 20000)
     t0 = time.perf_counter()
     out = _scipy_reference(t, acc, speed, cfg, m)
     sec = time.perf_counter() - t0
-    rows.append(_row("reference: scipy sosfilt + np.std per sample", m, sec,
-                     float(np.nanmax(np.abs(out - batch.v_imu_raw[:m]))), f"first {m} samples only"))
+    rows.append(
+        _row(
+            "reference: scipy sosfilt + np.std per sample",
+            m,
+            sec,
+            float(np.nanmax(np.abs(out - batch.v_imu_raw[:m]))),
+            f"first {m} samples only",
+        )
+    )
 
     cell = slice(1000, 1000 + 170)  # a 0.25 m cell at 0.3 m/s: ~170 samples at 200 Hz
     reps = 20000
@@ -117,9 +138,17 @@ def run(quick: bool = False) -> list[dict]:
     for _ in range(reps):
         observe_cell(batch.v_imu_raw[cell], speed[cell], cfg, 20, 0.02)
     sec = time.perf_counter() - t0
-    rows.append({"case": "observe_cell (170 samples)", "samples": 170, "seconds": round(sec / reps, 9),
-                 "us_per_sample": round(sec / reps / 170 * 1e6, 4), "x_realtime": float("nan"),
-                 "max_abs_diff_vs_batch": float("nan"), "note": f"{sec / reps * 1e6:.1f} us per cell"})
+    rows.append(
+        {
+            "case": "observe_cell (170 samples)",
+            "samples": 170,
+            "seconds": round(sec / reps, 9),
+            "us_per_sample": round(sec / reps / 170 * 1e6, 4),
+            "x_realtime": float("nan"),
+            "max_abs_diff_vs_batch": float("nan"),
+            "note": f"{sec / reps * 1e6:.1f} us per cell",
+        }
+    )
     return rows
 
 
@@ -127,8 +156,10 @@ def write_csv(rows: list[dict], path: Path = RESULTS) -> Path:
     import pandas as pd
 
     df = pd.DataFrame(rows)
-    head = (f"# roughsense bench_imu on {platform.processor() or platform.machine()}, python "
-            f"{sys.version.split()[0]}, {FS:g} Hz IMU\n")
+    head = (
+        f"# roughsense bench_imu on {platform.processor() or platform.machine()}, python "
+        f"{sys.version.split()[0]}, {FS:g} Hz IMU\n"
+    )
     return atomic_write_text(path, head + df.to_csv(index=False))
 
 
@@ -137,10 +168,14 @@ def main(argv=None) -> None:
     ap.add_argument("--quick", action="store_true", help="one minute of data instead of one hour")
     args = ap.parse_args(argv)
     rows = run(args.quick)
-    print(f"{'case':48s} {'samples':>9s} {'seconds':>10s} {'us/sample':>10s} {'x realtime':>11s} {'diff vs batch':>13s}")
+    print(
+        f"{'case':48s} {'samples':>9s} {'seconds':>10s} {'us/sample':>10s} {'x realtime':>11s} {'diff vs batch':>13s}"
+    )
     for r in rows:
-        print(f"{r['case']:48s} {r['samples']:9d} {r['seconds']:10.4f} {r['us_per_sample']:10.3f} "
-              f"{r['x_realtime']:11.0f} {r['max_abs_diff_vs_batch']:13.2e}  {r['note']}")
+        print(
+            f"{r['case']:48s} {r['samples']:9d} {r['seconds']:10.4f} {r['us_per_sample']:10.3f} "
+            f"{r['x_realtime']:11.0f} {r['max_abs_diff_vs_batch']:13.2e}  {r['note']}"
+        )
     print("paper, vibration observation block (C++, Jetson Orin core): 1 +- 0.32 us")
     print(f"wrote {write_csv(rows)}")
 

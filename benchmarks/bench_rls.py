@@ -47,8 +47,10 @@ def main(n: int = 100_000) -> None:
     t_np = (time.perf_counter() - t0) / m * 1e6
 
     print(f"RLS update (roughsense.core.rls, incl. RlsStep record): {t_rls:8.2f} us/update over {n} updates")
-    print(f"RLS update (plain numpy 2x2 reference):           {t_np:8.2f} us/update  "
-          f"(ratio {t_np / t_rls:.1f}x slower)")
+    print(
+        f"RLS update (plain numpy 2x2 reference):           {t_np:8.2f} us/update  "
+        f"(ratio {t_np / t_rls:.1f}x slower)"
+    )
     print(f"final alpha={rls.alpha:.4f} beta={rls.beta:.4f} (true 0.6, 0.1); numpy ref alpha={theta[0]:.4f}")
     for side in (20, 200, 1000):  # 5 m window at 0.25 m; a 50 m map; a 250 m map
         layer = rng.uniform(0, 1, (side, side)).astype(np.float32)

@@ -50,14 +50,26 @@ def run(quick: bool = False, terrains=("lunalab", "lakeshore", "mine"), speeds=(
                 shutil.rmtree(out, ignore_errors=True)
             tm = r.meta["timings_s"]
             st = r.meta["lidar_stats"]
-            rows.append({"terrain": k, "speed": v, "run_s": round(r.duration, 1),
-                         "driven_m": round(r.meta["driven_length_m"], 1),
-                         "terrain_s": round(tm["terrain"], 2), "rover_imu_s": round(tm["rover_imu"], 2),
-                         "lidar_s": round(tm["lidar"], 2), "simulate_s": round(t_sim, 2),
-                         "write_s": round(t_write, 2), "total_s": round(t_sim + t_write, 2),
-                         "scans": st["scans"], "raw_points": st["raw_points"], "map_points": st["map_points"],
-                         "clouds": len(r.clouds), "bag_mb": round(size / 1e6, 1),
-                         "peak_rss_mb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 0)})
+            rows.append(
+                {
+                    "terrain": k,
+                    "speed": v,
+                    "run_s": round(r.duration, 1),
+                    "driven_m": round(r.meta["driven_length_m"], 1),
+                    "terrain_s": round(tm["terrain"], 2),
+                    "rover_imu_s": round(tm["rover_imu"], 2),
+                    "lidar_s": round(tm["lidar"], 2),
+                    "simulate_s": round(t_sim, 2),
+                    "write_s": round(t_write, 2),
+                    "total_s": round(t_sim + t_write, 2),
+                    "scans": st["scans"],
+                    "raw_points": st["raw_points"],
+                    "map_points": st["map_points"],
+                    "clouds": len(r.clouds),
+                    "bag_mb": round(size / 1e6, 1),
+                    "peak_rss_mb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 0),
+                }
+            )
             print(" ".join(f"{a}={b}" for a, b in rows[-1].items()), flush=True)
     return rows
 

@@ -31,12 +31,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-RHO0 = 3000.0       # points/m² on the path
-A = 2.5             # m, distance at which the density halves
-RANGE = 25.0        # m, farthest point from the path
-DS = 0.05           # m, path polyline step
+RHO0 = 3000.0  # points/m² on the path
+A = 2.5  # m, distance at which the density halves
+RANGE = 25.0  # m, farthest point from the path
+DS = 0.05  # m, path polyline step
 SIZES = {"0.25M": 250_000, "1M": 1_000_000, "4M": 4_000_000, "16M": 16_000_000}
-VERSION = 2         # bump when the generator changes (benchmark caches are keyed by it)
+VERSION = 2  # bump when the generator changes (benchmark caches are keyed by it)
 
 _M1 = np.uint64(0xBF58476D1CE4E5B9)
 _M2 = np.uint64(0x94D049BB133111EB)
@@ -45,9 +45,9 @@ _G = np.uint64(0x9E3779B97F4A7C15)
 
 @dataclass
 class BenchMap:
-    points: np.ndarray   # (n, 3) float64 [m], map frame
-    path: np.ndarray     # (m, 2) polyline of the drive, DS apart [m]
-    poses: np.ndarray    # (k, 3) poses where the rover enters a new cell [m]
+    points: np.ndarray  # (n, 3) float64 [m], map frame
+    path: np.ndarray  # (m, 2) polyline of the drive, DS apart [m]
+    poses: np.ndarray  # (k, 3) poses where the rover enters a new cell [m]
     name: str = ""
 
 
@@ -143,7 +143,7 @@ def path_poses(path: np.ndarray, n: int, resolution: float = 0.25, start: float 
     change = np.flatnonzero((kx[1:] != kx[:-1]) | (ky[1:] != ky[:-1])) + 1
     if start is None:
         mid = change.size // 2
-        sel = change[max(0, mid - n // 2):][:n]
+        sel = change[max(0, mid - n // 2) :][:n]
     else:
         sel = change[change * DS >= start][:n]
     p = path[sel]

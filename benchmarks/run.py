@@ -206,8 +206,7 @@ def worker_ours(name: str, n_poses: int, passes: int, quick: bool) -> dict:
     # correction of the map's global grid and of a 100 m x 100 m map at 0.25 m
     rls = Rls(cfg.rls)
     rls.update(0.4, 0.3)
-    for key, layer in (("correct_map", whole.v_pc.astype(np.float32)),
-                       ("correct_160k", _layer160k())):
+    for key, layer in (("correct_map", whole.v_pc.astype(np.float32)), ("correct_160k", _layer160k())):
         buf = np.empty_like(layer)
         ts, tr = [], []
         for _ in range(200 if quick else 1000):
@@ -293,13 +292,22 @@ def worker_open3d(name: str, n_poses: int, max_cells: int) -> dict:
 
 # ------------------------------------------------------------------------------------ driver
 def _spawn(args: list[str]) -> dict:
-    env = dict(os.environ, OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1", MKL_NUM_THREADS="1",
-               ROUGHSENSE_PROGRESS="0")
+    env = dict(
+        os.environ,
+        OMP_NUM_THREADS="1",
+        OPENBLAS_NUM_THREADS="1",
+        MKL_NUM_THREADS="1",
+        ROUGHSENSE_PROGRESS="0",
+    )
     # numba may start one thread per core (the worker calls numba.set_num_threads(1); only the
     # explicitly multi-threaded whole-map row uses more); everything else is single-threaded
     env.pop("NUMBA_NUM_THREADS", None)
-    p = subprocess.run([sys.executable, str(Path(__file__).resolve()), "--worker", *args], env=env,
-                       capture_output=True, text=True)
+    p = subprocess.run(
+        [sys.executable, str(Path(__file__).resolve()), "--worker", *args],
+        env=env,
+        capture_output=True,
+        text=True,
+    )
     if p.returncode != 0:
         raise RuntimeError(f"benchmark worker {args} failed:\n{p.stderr[-3000:]}")
     return json.loads(p.stdout.strip().splitlines()[-1])
@@ -313,55 +321,134 @@ def size_rows(name: str, o: dict, b: dict) -> list[dict]:
         ratio = float("nan")
         if ref is not None and ours and np.isfinite(ref):
             ratio = ref / ours if better == "lower" else ours / ref
-        rows.append({"size": name, "metric": metric, "unit": unit, "roughsense": ours,
-                     "open3d_loop": float("nan") if ref is None else ref, "x_faster": ratio, "note": note})
+        rows.append(
+            {
+                "size": name,
+                "metric": metric,
+                "unit": unit,
+                "roughsense": ours,
+                "open3d_loop": float("nan") if ref is None else ref,
+                "x_faster": ratio,
+                "note": note,
+            }
+        )
 
     u, uc = o["update"], o["update_cpu"]
     bd, bp = b["update_default"], b["update_p1"]
-    note_u = (f"{u['n']} updates, window moving 1 cell each, cache warm; {o['misses_per_update']:.0f} cells "
-              f"fitted per update, {o['window_points']:.0f} points in the window; open3d loop: adaptive "
-              f"probability (p=1.0: {bp['median']:.1f} / p95 {bp['p95']:.1f} ms)")
+    note_u = (
+        f"{u['n']} updates, window moving 1 cell each, cache warm; {o['misses_per_update']:.0f} cells "
+        f"fitted per update, {o['window_points']:.0f} points in the window; open3d loop: adaptive "
+        f"probability (p=1.0: {bp['median']:.1f} / p95 {bp['p95']:.1f} ms)"
+    )
     add("update median (wall)", "ms", u["median"], bd["median"], note=note_u)
     add("update p95 (wall)", "ms", u["p95"], bd["p95"], note="preemption by other processes shows here")
     add("update median (CPU)", "ms", uc["median"], b["update_cpu_default"]["median"])
     add("update p95 (CPU)", "ms", uc["p95"], b["update_cpu_default"]["p95"], note="target <= 2 ms at 4M")
     ub = o["update_cpu_best"]
-    add("update p95 (CPU, best of passes)", "ms", ub["p95"], b["update_cpu_default"]["p95"],
+    add(
+        "update p95 (CPU, best of passes)",
+        "ms",
+        ub["p95"],
+        b["update_cpu_default"]["p95"],
         note=f"per pose the fastest of the passes, then p95 over poses (median {ub['median']:.3f} ms): "
-             "the cost with the machine's noise taken out, for comparing sizes")
-    add("update cold (first)", "ms", o["update_cold"], bd["median"], note="empty cache: every window cell fitted")
-    add("ingest (set_map)", "Mpts/s", n / o["ingest_s"] / 1e6, n / b["ingest_s"] / 1e6, better="higher",
+        "the cost with the machine's noise taken out, for comparing sizes",
+    )
+    add(
+        "update cold (first)",
+        "ms",
+        o["update_cold"],
+        bd["median"],
+        note="empty cache: every window cell fitted",
+    )
+    add(
+        "ingest (set_map)",
+        "Mpts/s",
+        n / o["ingest_s"] / 1e6,
+        n / b["ingest_s"] / 1e6,
+        better="higher",
         note="ours: compiled binning + per-cell signatures; loop: numpy floor/argsort/unique binning "
-             "(the plain loop needs no ingest: it rescans the cloud every update)")
-    add("re-ingest same cloud + 1st update", "ms", o["reingest_s"] * 1e3 + o["update_after_reingest_ms"],
-        note=f"cache kept: {o['misses_after_reingest']} cells refitted")
+        "(the plain loop needs no ingest: it rescans the cloud every update)",
+    )
+    add(
+        "re-ingest same cloud + 1st update",
+        "ms",
+        o["reingest_s"] * 1e3 + o["update_after_reingest_ms"],
+        note=f"cache kept: {o['misses_after_reingest']} cells refitted",
+    )
     sd, s1 = b["whole_subset_default"], b["whole_subset_p1"]
     ext = f" (open3d: {sd[0]} of {sd[1]} cells, extrapolated per point)" if sd[0] < sd[1] else ""
-    add("whole map vs adaptive o3d", "Mpts/s", n / o["whole_nofill_s"] / 1e6, n / b["whole_s_default"] / 1e6,
-        better="higher", note=f"from raw points, per-cell RMSE of the {o['whole_cells_ok']} cells with >= "
-                              f"min_points (the loop's work: no coarse fill){ext}")
-    add("whole map vs o3d p=1.0", "Mpts/s", n / o["whole_nofill_s"] / 1e6, n / b["whole_s_p1"] / 1e6,
-        better="higher", note="same number of RANSAC hypotheses (100) per cell" + (ext if s1[0] < s1[1] else ""))
-    add("whole map (CPU) vs adaptive o3d", "Mpts/s", n / o["whole_nofill_cpu_s"] / 1e6,
-        n / b["whole_cpu_s_default"] / 1e6, better="higher", note="thread CPU time (leaves out preemption)")
-    add("whole map (CPU) vs o3d p=1.0", "Mpts/s", n / o["whole_nofill_cpu_s"] / 1e6, n / b["whole_cpu_s_p1"] / 1e6,
-        better="higher", note="thread CPU time, same number of hypotheses")
+    add(
+        "whole map vs adaptive o3d",
+        "Mpts/s",
+        n / o["whole_nofill_s"] / 1e6,
+        n / b["whole_s_default"] / 1e6,
+        better="higher",
+        note=f"from raw points, per-cell RMSE of the {o['whole_cells_ok']} cells with >= "
+        f"min_points (the loop's work: no coarse fill){ext}",
+    )
+    add(
+        "whole map vs o3d p=1.0",
+        "Mpts/s",
+        n / o["whole_nofill_s"] / 1e6,
+        n / b["whole_s_p1"] / 1e6,
+        better="higher",
+        note="same number of RANSAC hypotheses (100) per cell" + (ext if s1[0] < s1[1] else ""),
+    )
+    add(
+        "whole map (CPU) vs adaptive o3d",
+        "Mpts/s",
+        n / o["whole_nofill_cpu_s"] / 1e6,
+        n / b["whole_cpu_s_default"] / 1e6,
+        better="higher",
+        note="thread CPU time (leaves out preemption)",
+    )
+    add(
+        "whole map (CPU) vs o3d p=1.0",
+        "Mpts/s",
+        n / o["whole_nofill_cpu_s"] / 1e6,
+        n / b["whole_cpu_s_p1"] / 1e6,
+        better="higher",
+        note="thread CPU time, same number of hypotheses",
+    )
     import numba
 
-    add(f"whole map, {numba.config.NUMBA_NUM_THREADS} threads, vs o3d p=1.0", "Mpts/s",
-        n / o["whole_nofill_par_s"] / 1e6, n / b["whole_s_p1"] / 1e6, better="higher",
-        note="roughness.threads = 0 (every core; bit-identical maps) against the single-threaded loop")
-    add("whole map with coarse fill", "Mpts/s", n / o["whole_s"] / 1e6,
-        note=f"the default map: {o['whole_cells_known']} cells known (CPU: {n / o['whole_cpu_s'] / 1e6:.2f} Mpts/s)")
+    add(
+        f"whole map, {numba.config.NUMBA_NUM_THREADS} threads, vs o3d p=1.0",
+        "Mpts/s",
+        n / o["whole_nofill_par_s"] / 1e6,
+        n / b["whole_s_p1"] / 1e6,
+        better="higher",
+        note="roughness.threads = 0 (every core; bit-identical maps) against the single-threaded loop",
+    )
+    add(
+        "whole map with coarse fill",
+        "Mpts/s",
+        n / o["whole_s"] / 1e6,
+        note=f"the default map: {o['whole_cells_known']} cells known (CPU: {n / o['whole_cpu_s'] / 1e6:.2f} Mpts/s)",
+    )
     c = o["correct_map"]
-    add("correct global map", "ms", c["median"], o["correct_map_rls_predict"]["median"],
+    add(
+        "correct global map",
+        "ms",
+        c["median"],
+        o["correct_map_rls_predict"]["median"],
         note=f"{o['correct_map_cells']} cells, apply_correction (p95 {c['p95']:.3f} ms); "
-             f"reference column: Rls.predict (allocating)")
-    add("peak memory (extra)", "MB", o["peak_extra_mb"], b["peak_extra_mb"],
+        f"reference column: Rls.predict (allocating)",
+    )
+    add(
+        "peak memory (extra)",
+        "MB",
+        o["peak_extra_mb"],
+        b["peak_extra_mb"],
         note=f"above the loaded map ({o['rss_map_mb']:.0f} MB RSS); peak RSS ours {o['peak_rss_mb']:.0f} MB, "
-             f"loop {b['peak_rss_mb']:.0f} MB")
-    add("agreement with open3d engine", "median rel. RMSE diff", o["agree_median_rel"],
-        note=f"{o['agree_cells']} cells around the drive (target <= 0.05); p90 {o['agree_p90_rel']:.3f}")
+        f"loop {b['peak_rss_mb']:.0f} MB",
+    )
+    add(
+        "agreement with open3d engine",
+        "median rel. RMSE diff",
+        o["agree_median_rel"],
+        note=f"{o['agree_cells']} cells around the drive (target <= 0.05); p90 {o['agree_p90_rel']:.3f}",
+    )
     return rows
 
 
@@ -371,8 +458,17 @@ def target_rows(rows: list[dict]) -> list[dict]:
     out = []
 
     def add(metric, value, note):
-        out.append({"size": "target", "metric": metric, "unit": "-", "roughsense": value, "open3d_loop": float("nan"),
-                    "x_faster": float("nan"), "note": note})
+        out.append(
+            {
+                "size": "target",
+                "metric": metric,
+                "unit": "-",
+                "roughsense": value,
+                "open3d_loop": float("nan"),
+                "x_faster": float("nan"),
+                "note": note,
+            }
+        )
 
     for key in ("update p95 (CPU)", "update p95 (CPU, best of passes)", "update p95 (wall)"):
         a, b = get.get(("16M", key)), get.get(("1M", key))
@@ -380,13 +476,24 @@ def target_rows(rows: list[dict]) -> list[dict]:
             add(f"{key}: 16M / 1M", a["roughsense"] / b["roughsense"], "target <= 1.3")
     r = get.get(("4M", "update p95 (CPU)"))
     if r:
-        add("update p95 (CPU) at 4M [ms]", r["roughsense"], "target <= 2 ms (wall: "
-            f"{get[('4M', 'update p95 (wall)')]['roughsense']:.3f} ms)")
-    for key in ("whole map vs o3d p=1.0", "whole map (CPU) vs o3d p=1.0", "whole map vs adaptive o3d",
-                "whole map (CPU) vs adaptive o3d"):
+        add(
+            "update p95 (CPU) at 4M [ms]",
+            r["roughsense"],
+            f"target <= 2 ms (wall: {get[('4M', 'update p95 (wall)')]['roughsense']:.3f} ms)",
+        )
+    for key in (
+        "whole map vs o3d p=1.0",
+        "whole map (CPU) vs o3d p=1.0",
+        "whole map vs adaptive o3d",
+        "whole map (CPU) vs adaptive o3d",
+    ):
         v = [r["x_faster"] for r in rows if r["metric"] == key]
         if v:
-            add(f"{key}: x faster (median over sizes)", float(np.median(v)), "target >= 10 (same hypotheses: p=1.0)")
+            add(
+                f"{key}: x faster (median over sizes)",
+                float(np.median(v)),
+                "target >= 10 (same hypotheses: p=1.0)",
+            )
     return out
 
 
@@ -394,20 +501,44 @@ def extra_rows(quick: bool, o_first: dict | None) -> list[dict]:
     rows = []
     if o_first is not None:
         c = o_first["correct_160k"]
-        rows.append({"size": "-", "metric": "correct 100 m x 100 m map (160,000 cells)", "unit": "ms",
-                     "roughsense": c["median"], "open3d_loop": o_first["correct_160k_rls_predict"]["median"],
-                     "x_faster": o_first["correct_160k_rls_predict"]["median"] / c["median"],
-                     "note": f"apply_correction p95 {c['p95']:.3f} ms (target <= 1 ms); reference: Rls.predict"})
+        rows.append(
+            {
+                "size": "-",
+                "metric": "correct 100 m x 100 m map (160,000 cells)",
+                "unit": "ms",
+                "roughsense": c["median"],
+                "open3d_loop": o_first["correct_160k_rls_predict"]["median"],
+                "x_faster": o_first["correct_160k_rls_predict"]["median"] / c["median"],
+                "note": f"apply_correction p95 {c['p95']:.3f} ms (target <= 1 ms); reference: Rls.predict",
+            }
+        )
     try:
         import bench_imu
 
         for r in bench_imu.run(quick):
-            rows.append({"size": "-", "metric": f"IMU: {r['case']}", "unit": "us/sample",
-                         "roughsense": r["us_per_sample"], "open3d_loop": float("nan"), "x_faster": float("nan"),
-                         "note": f"{r['x_realtime']}x real time at 200 Hz; {r['note']}".strip("; ")})
+            rows.append(
+                {
+                    "size": "-",
+                    "metric": f"IMU: {r['case']}",
+                    "unit": "us/sample",
+                    "roughsense": r["us_per_sample"],
+                    "open3d_loop": float("nan"),
+                    "x_faster": float("nan"),
+                    "note": f"{r['x_realtime']}x real time at 200 Hz; {r['note']}".strip("; "),
+                }
+            )
     except Exception as e:  # the IMU benchmark belongs to another module: report, do not fail
-        rows.append({"size": "-", "metric": "IMU scoring", "unit": "-", "roughsense": float("nan"),
-                     "open3d_loop": float("nan"), "x_faster": float("nan"), "note": f"bench_imu failed: {e}"})
+        rows.append(
+            {
+                "size": "-",
+                "metric": "IMU scoring",
+                "unit": "-",
+                "roughsense": float("nan"),
+                "open3d_loop": float("nan"),
+                "x_faster": float("nan"),
+                "note": f"bench_imu failed: {e}",
+            }
+        )
     try:
         import bench_rls
 
@@ -417,11 +548,29 @@ def extra_rows(quick: bool, o_first: dict | None) -> list[dict]:
         txt = buf.getvalue()
         ours = float(re.search(r"roughsense\.rls.*?:\s*([\d.]+) us/update", txt).group(1))
         ref = float(re.search(r"numpy 2x2 reference\):\s*([\d.]+) us/update", txt).group(1))
-        rows.append({"size": "-", "metric": "RLS update", "unit": "us", "roughsense": ours, "open3d_loop": ref,
-                     "x_faster": ref / ours, "note": "reference column: plain numpy 2x2 implementation"})
+        rows.append(
+            {
+                "size": "-",
+                "metric": "RLS update",
+                "unit": "us",
+                "roughsense": ours,
+                "open3d_loop": ref,
+                "x_faster": ref / ours,
+                "note": "reference column: plain numpy 2x2 implementation",
+            }
+        )
     except Exception as e:
-        rows.append({"size": "-", "metric": "RLS update", "unit": "-", "roughsense": float("nan"),
-                     "open3d_loop": float("nan"), "x_faster": float("nan"), "note": f"bench_rls failed: {e}"})
+        rows.append(
+            {
+                "size": "-",
+                "metric": "RLS update",
+                "unit": "-",
+                "roughsense": float("nan"),
+                "open3d_loop": float("nan"),
+                "x_faster": float("nan"),
+                "note": f"bench_rls failed: {e}",
+            }
+        )
     return rows
 
 
@@ -439,15 +588,20 @@ def write_tables(rows: list[dict], header: str) -> tuple[Path, Path]:
 
     from roughsense.io.atomic import atomic_write_text
 
-    df = pd.DataFrame(rows, columns=["size", "metric", "unit", "roughsense", "open3d_loop", "x_faster", "note"])
-    csv = atomic_write_text(RESULTS / "bench.csv", "".join(f"# {h}\n" for h in header.splitlines())
-                            + df.to_csv(index=False))
+    df = pd.DataFrame(
+        rows, columns=["size", "metric", "unit", "roughsense", "open3d_loop", "x_faster", "note"]
+    )
+    csv = atomic_write_text(
+        RESULTS / "bench.csv", "".join(f"# {h}\n" for h in header.splitlines()) + df.to_csv(index=False)
+    )
     lines = [f"> {h}  " for h in header.splitlines()] + [""]
     lines.append("| size | metric | unit | roughsense | plain Open3D loop | x faster | note |")
     lines.append("|---|---|---|---:|---:|---:|---|")
     for r in rows:
-        lines.append(f"| {r['size']} | {r['metric']} | {r['unit']} | {_fmt(r['roughsense'])} | "
-                     f"{_fmt(r['open3d_loop'])} | {_fmt(r['x_faster'])} | {r['note']} |")
+        lines.append(
+            f"| {r['size']} | {r['metric']} | {r['unit']} | {_fmt(r['roughsense'])} | "
+            f"{_fmt(r['open3d_loop'])} | {_fmt(r['x_faster'])} | {r['note']} |"
+        )
     md = atomic_write_text(RESULTS / "bench.md", "\n".join(lines) + "\n")
     return csv, md
 
@@ -455,16 +609,23 @@ def write_tables(rows: list[dict], header: str) -> tuple[Path, Path]:
 def print_table(rows: list[dict]) -> None:
     print(f"{'size':6s} {'metric':42s} {'unit':12s} {'roughsense':>11s} {'o3d loop':>10s} {'x faster':>9s}")
     for r in rows:
-        print(f"{r['size']:6s} {r['metric'][:42]:42s} {r['unit'][:12]:12s} {_fmt(r['roughsense']):>11s} "
-              f"{_fmt(r['open3d_loop']):>10s} {_fmt(r['x_faster']):>9s}")
+        print(
+            f"{r['size']:6s} {r['metric'][:42]:42s} {r['unit'][:12]:12s} {_fmt(r['roughsense']):>11s} "
+            f"{_fmt(r['open3d_loop']):>10s} {_fmt(r['x_faster']):>9s}"
+        )
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true", help="short version: 0.25M-4M, 30 poses, two passes, "
-                                                         "small Open3D subsets")
+    ap.add_argument(
+        "--quick",
+        action="store_true",
+        help="short version: 0.25M-4M, 30 poses, two passes, small Open3D subsets",
+    )
     ap.add_argument("--sizes", default=None, help=f"comma-separated map sizes among {', '.join(maps.SIZES)}")
-    ap.add_argument("--poses", type=int, default=None, help="poses along the drive (>= 30; default 40, quick 30)")
+    ap.add_argument(
+        "--poses", type=int, default=None, help="poses along the drive (>= 30; default 40, quick 30)"
+    )
     ap.add_argument("--worker", nargs="+", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.worker:
@@ -475,7 +636,9 @@ def main(argv=None) -> int:
             res = worker_open3d(name, int(n_poses), int(extra))
         print(json.dumps(res))
         return 0
-    sizes = (args.sizes.split(",") if args.sizes else (["0.25M", "1M", "4M"] if args.quick else list(maps.SIZES)))
+    sizes = (
+        args.sizes.split(",") if args.sizes else (["0.25M", "1M", "4M"] if args.quick else list(maps.SIZES))
+    )
     bad = [s for s in sizes if s not in maps.SIZES]
     if bad:
         ap.error(f"unknown size(s) {', '.join(bad)}: expected some of {', '.join(maps.SIZES)}")
@@ -488,18 +651,22 @@ def main(argv=None) -> int:
     for name in sizes:
         print(f"[{time.perf_counter() - t_start:6.0f} s] {name}: roughsense ...", file=sys.stderr, flush=True)
         o = _spawn(["ours", name, str(n_poses), str(passes), q])
-        print(f"[{time.perf_counter() - t_start:6.0f} s] {name}: open3d loop ...", file=sys.stderr, flush=True)
+        print(
+            f"[{time.perf_counter() - t_start:6.0f} s] {name}: open3d loop ...", file=sys.stderr, flush=True
+        )
         b = _spawn(["open3d", name, str(n_poses), str(max_cells), q])
         first = first or o
         rows += size_rows(name, o, b)
     rows += target_rows(rows)
     rows += extra_rows(args.quick, first)
-    header = (f"roughsense benchmarks ({'quick' if args.quick else 'full'}), {time.strftime('%Y-%m-%d %H:%M')}, "
-              f"{platform.processor() or platform.machine()}, {os.cpu_count()} CPUs, python "
-              f"{sys.version.split()[0]}, single-threaded; load average at the end "
-              f"{', '.join(f'{v:.1f}' for v in os.getloadavg())}\n"
-              "times: medians (p95 where said); 'x faster' = open3d loop / roughsense (times) or "
-              "roughsense / open3d loop (throughputs), measured in this run")
+    header = (
+        f"roughsense benchmarks ({'quick' if args.quick else 'full'}), {time.strftime('%Y-%m-%d %H:%M')}, "
+        f"{platform.processor() or platform.machine()}, {os.cpu_count()} CPUs, python "
+        f"{sys.version.split()[0]}, single-threaded; load average at the end "
+        f"{', '.join(f'{v:.1f}' for v in os.getloadavg())}\n"
+        "times: medians (p95 where said); 'x faster' = open3d loop / roughsense (times) or "
+        "roughsense / open3d loop (throughputs), measured in this run"
+    )
     print_table(rows)
     csv, md = write_tables(rows, header)
     print(f"wrote {csv} and {md} in {time.perf_counter() - t_start:.0f} s", file=sys.stderr)

@@ -34,12 +34,14 @@ def main(argv=None) -> int:
 
         cm = map_cloud(synthetic_ply(out / "site.ply", n_points=60_000)).costmap
     layer = a.layer or cm.default_layer()
-    files = export.write_nav2(cm, out / "nav2" / "site", layer)          # mode raw: pixel = cost
-    grid = export.read_nav2(files.yaml)                                   # what Nav2's map_server loads
+    files = export.write_nav2(cm, out / "nav2" / "site", layer)  # mode raw: pixel = cost
+    grid = export.read_nav2(files.yaml)  # what Nav2's map_server loads
     cost, _, _ = export.layer_costs(cm, layer)
     same = np.array_equal(grid.data, cost)
-    print(f"Nav2: {files.yaml} + {files.image.name}: {grid.data.shape[1]} x {grid.data.shape[0]} cells, "
-          f"origin {grid.origin[:2]}, resolution {grid.resolution} m; loads back the same costs: {same}")
+    print(
+        f"Nav2: {files.yaml} + {files.image.name}: {grid.data.shape[1]} x {grid.data.shape[0]} cells, "
+        f"origin {grid.origin[:2]}, resolution {grid.resolution} m; loads back the same costs: {same}"
+    )
     print("wrote", export.write_occupancy_bag(cm, out / "occupancy_bag", overwrite=True))
     print("wrote", export.write_gridmap_bag(cm, out / "gridmap_bag", overwrite=True))
     print("wrote", export.write_table(cm, out / "cells.csv", known_only=layer))

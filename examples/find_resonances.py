@@ -27,11 +27,18 @@ def main(argv=None) -> int:
     _, moving = demo_imu(30.0, motor_hz=a.motor_hz, terrain_amp=1.5, extra_hz=11.0, seed=2)
     res = find_resonances(stationary, moving, cfg.imu)
     for sp in res.shared:
-        print(f"rover line {sp.moving.freq:.2f} Hz (prominence {sp.stationary.prominence_db:.0f} dB stationary, "
-              f"{sp.moving.prominence_db:.0f} dB moving) -> notch {sp.band[0]:.2f} Hz, {sp.band[1]:.1f} Hz wide")
-    only_moving = [p.freq for p in res.peaks_moving if all(abs(p.freq - s.moving.freq) > 1 for s in res.shared)]
+        print(
+            f"rover line {sp.moving.freq:.2f} Hz (prominence {sp.stationary.prominence_db:.0f} dB stationary, "
+            f"{sp.moving.prominence_db:.0f} dB moving) -> notch {sp.band[0]:.2f} Hz, {sp.band[1]:.1f} Hz wide"
+        )
+    only_moving = [
+        p.freq for p in res.peaks_moving if all(abs(p.freq - s.moving.freq) > 1 for s in res.shared)
+    ]
     print("lines only while moving (terrain, kept):", ", ".join(f"{f:.1f} Hz" for f in only_moving) or "none")
-    print("wrote", atomic_write_text(out / "notch.yaml", bands_yaml(res.bands, "rover lines found by find_resonances")))
+    print(
+        "wrote",
+        atomic_write_text(out / "notch.yaml", bands_yaml(res.bands, "rover lines found by find_resonances")),
+    )
     plot_spectra(res, title="stationary vs moving", path=out / "spectra.png")
     print("wrote", out / "spectra.png")
     return 0

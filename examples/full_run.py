@@ -25,20 +25,31 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default="roughsense-examples/full_run", help="output folder")
     a = ap.parse_args(argv)
     out = Path(a.out)
-    cfg = demo_config()                                   # the simulated Leo Rover's calibration
+    cfg = demo_config()  # the simulated Leo Rover's calibration
     sim = simulate_run(a.terrain, speed=a.speed, seed=0, duration=a.duration, lidar_rays=6000, progress=False)
     bag = write_run(sim, out / "sim", stationary_seconds=None)["bag"]
     res = run_bag(bag, cfg, outdir=out / "run", progress=False)
     s = res.summary()
-    print(f"{bag}: {s['updates']} updates, {s['cells_observed']} cells observed, "
-          f"alpha {s['alpha']:.3f}, beta {s['beta']:.3f}")
+    print(
+        f"{bag}: {s['updates']} updates, {s['cells_observed']} cells observed, "
+        f"alpha {s['alpha']:.3f}, beta {s['beta']:.3f}"
+    )
     ev = evaluate_run(out / "run")
     o = ev.overall
-    print(f"mean error V_pc {o['e_pc_mean']:.3f} -> V_corrected {o['e_corrected_mean']:.3f} over {o['n']} pairs")
+    print(
+        f"mean error V_pc {o['e_pc_mean']:.3f} -> V_corrected {o['e_corrected_mean']:.3f} over {o['n']} pairs"
+    )
     for p in ev.write(out / "run"):
         print("wrote", p)
-    print("wrote", render_png(Scene.from_source(load_costmap_source(out / "run"), "v_corrected"),
-                              out / "run" / "view_v_corrected.png", 960, 600))
+    print(
+        "wrote",
+        render_png(
+            Scene.from_source(load_costmap_source(out / "run"), "v_corrected"),
+            out / "run" / "view_v_corrected.png",
+            960,
+            600,
+        ),
+    )
     print("wrote", write_nav2(res.costmap, out / "run" / "nav2_v_corrected", "v_corrected").yaml)
     return 0
 

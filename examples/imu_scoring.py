@@ -1,7 +1,7 @@
 """IMU scoring of a CSV log: notch -> norm -> / speed -> window std -> V_imu (the paper's chain).
 
-    python examples/imu_scoring.py                          # writes a seeded synthetic log first
-    python examples/imu_scoring.py --csv imu.csv --speed 0.3 --out out/
+python examples/imu_scoring.py                          # writes a seeded synthetic log first
+python examples/imu_scoring.py --csv imu.csv --speed 0.3 --out out/
 """
 
 from __future__ import annotations
@@ -38,8 +38,10 @@ def main(argv=None) -> int:
     run = load_imu_run(csv, cfg=cfg, constant_speed=a.speed)
     scores = score_imu(run.t, run.acc, run.speed, cfg.imu)
     ok = np.isfinite(scores.v_imu)
-    print(f"{csv}: {len(scores)} samples; V_imu mean {np.mean(scores.v_imu[ok]):.3f}, "
-          f"V_imu_hat 99th percentile {np.percentile(scores.v_imu_raw[ok], 99):.2f} 1/s")
+    print(
+        f"{csv}: {len(scores)} samples; V_imu mean {np.mean(scores.v_imu[ok]):.3f}, "
+        f"V_imu_hat 99th percentile {np.percentile(scores.v_imu_raw[ok], 99):.2f} 1/s"
+    )
     print(f"proposed imu_max (99th percentile): {propose_imu_max(scores.v_imu_raw, 99.0):.2f} 1/s")
     table = pd.DataFrame(scores.as_dict())
     print("wrote", atomic_write_text(out / "scores.csv", table.to_csv(index=False)))

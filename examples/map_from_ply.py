@@ -1,7 +1,7 @@
 """Cost map V_pc of an exported SLAM map (.ply): whole map, layers, figure, 3D mesh.
 
-    python examples/map_from_ply.py                 # makes a seeded synthetic map first
-    python examples/map_from_ply.py --ply site.ply --out out/
+python examples/map_from_ply.py                 # makes a seeded synthetic map first
+python examples/map_from_ply.py --ply site.ply --out out/
 """
 
 from __future__ import annotations
@@ -34,14 +34,20 @@ def main(argv=None) -> int:
     a = ap.parse_args(argv)
     out = Path(a.out)
     ply = Path(a.ply) if a.ply else synthetic_ply(out / "site.ply")
-    result = map_cloud(ply, Config())                 # the paper's defaults: 0.25 m cells, RANSAC, RMSE
+    result = map_cloud(ply, Config())  # the paper's defaults: 0.25 m cells, RANSAC, RMSE
     cm = result.costmap
     s = result.summary()
-    print(f"{ply}: {s['points']} points -> {s['known']} of {s['cells']} cells known, "
-          f"V_pc median {s['median']:.3f}, max {s['max']:.3f} ({s['seconds']:.2f} s)")
+    print(
+        f"{ply}: {s['points']} points -> {s['known']} of {s['cells']} cells known, "
+        f"V_pc median {s['median']:.3f}, max {s['max']:.3f} ({s['seconds']:.2f} s)"
+    )
     print("layers:", ", ".join(cm.names))
     print(cm.to_dataframe(known_only="v_pc")[["x", "y", "v_pc", "v_pc_raw", "n_points", "slope_deg"]].head())
-    for p in (cm.save(out / "costmap.npz"), cm.save_png(out / "v_pc.png", "v_pc"), cm.save_ply(out / "v_pc.ply")):
+    for p in (
+        cm.save(out / "costmap.npz"),
+        cm.save_png(out / "v_pc.png", "v_pc"),
+        cm.save_ply(out / "v_pc.ply"),
+    ):
         print("wrote", p)
     return 0
 

@@ -40,7 +40,10 @@ def main(argv=None) -> int:
     if cloud:
         from roughsense.io.clouds import read_cloud
 
-        print("wrote", render_png(Scene(cm, a.layer or "", cloud=read_cloud(cloud).points), out / "cloud.png", 960, 600))
+        print(
+            "wrote",
+            render_png(Scene(cm, a.layer or "", cloud=read_cloud(cloud).points), out / "cloud.png", 960, 600),
+        )
     return 0
 
 

@@ -53,7 +53,12 @@ def fraction(v):
 
 def int_at_least(n):
     def check(v):
-        return None if isinstance(v, int) and not isinstance(v, bool) and v >= n else f"must be an integer >= {n}"
+        return (
+            None
+            if isinstance(v, int) and not isinstance(v, bool) and v >= n
+            else f"must be an integer >= {n}"
+        )
+
     return check
 
 
@@ -86,11 +91,17 @@ class GridConfig:
     resolution: float = setting(0.25, "m", "edge length of a square grid cell", positive)
     window: float = setting(5.0, "m", "edge of the local prediction window centred on the rover", positive)
     height_cut: float = setting(
-        1.0, "m", "ignore points higher than this above the rover (whole-map mode: above the cell's lowest point)",
-        positive)
-    min_points: int = setting(10, "points", "a cell with fewer points gets no value of its own (unknown)",
-                              int_at_least(3))
-    fill_from_coarse: bool = setting(True, "-", "give sparse cells the value of the coarser cell they lie in, flagged")
+        1.0,
+        "m",
+        "ignore points higher than this above the rover (whole-map mode: above the cell's lowest point)",
+        positive,
+    )
+    min_points: int = setting(
+        10, "points", "a cell with fewer points gets no value of its own (unknown)", int_at_least(3)
+    )
+    fill_from_coarse: bool = setting(
+        True, "-", "give sparse cells the value of the coarser cell they lie in, flagged"
+    )
     coarse_factor: int = setting(4, "cells", "edge of the coarser fill cell, in fine cells", int_at_least(2))
     frame: str = setting("map", "-", "frame id of the map the cells live in")
 
@@ -99,18 +110,36 @@ class GridConfig:
 class RoughnessConfig:
     """Per-cell RANSAC plane fit and the point-cloud vibration proxy V_pc."""
 
-    engine: str = setting("batched", "-", "plane-fit engine: 'batched' (fast, compiled) or 'open3d' (segment_plane reference)",
-                          choices=("batched", "open3d"))
-    iterations: int = setting(100, "hypotheses", "RANSAC iterations (plane hypotheses) per cell", int_at_least(1))
+    engine: str = setting(
+        "batched",
+        "-",
+        "plane-fit engine: 'batched' (fast, compiled) or 'open3d' (segment_plane reference)",
+        choices=("batched", "open3d"),
+    )
+    iterations: int = setting(
+        100, "hypotheses", "RANSAC iterations (plane hypotheses) per cell", int_at_least(1)
+    )
     inlier_threshold: float = setting(0.05, "m", "max point-to-plane distance of a RANSAC inlier", positive)
     score_points: int = setting(
-        64, "points", "batched engine: points of a cell used to score each hypothesis (all if fewer)", int_at_least(3))
+        64,
+        "points",
+        "batched engine: points of a cell used to score each hypothesis (all if fewer)",
+        int_at_least(3),
+    )
     refine: bool = setting(True, "-", "refit the best plane by least squares on its inliers before the RMSE")
-    pc_max: float = setting(0.05, "m", "RMSE that maps to V_pc = 1 (fixed min-max normalisation, min = 0)", positive)
-    seed: int = setting(0, "-", "seed of the RANSAC sampling (per cell, independent of computation order)",
-                        int_at_least(0))
-    threads: int = setting(1, "threads", "batched engine, whole-map passes: threads (0 = every core); results are "
-                           "bit-identical for any number", int_at_least(0))
+    pc_max: float = setting(
+        0.05, "m", "RMSE that maps to V_pc = 1 (fixed min-max normalisation, min = 0)", positive
+    )
+    seed: int = setting(
+        0, "-", "seed of the RANSAC sampling (per cell, independent of computation order)", int_at_least(0)
+    )
+    threads: int = setting(
+        1,
+        "threads",
+        "batched engine, whole-map passes: threads (0 = every core); results are "
+        "bit-identical for any number",
+        int_at_least(0),
+    )
 
 
 @dataclass(frozen=True)
@@ -118,41 +147,75 @@ class ImuConfig:
     """Proprioceptive observation V_imu from linear acceleration."""
 
     sample_rate: float = setting(200.0, "Hz", "nominal IMU sample rate", positive)
-    notch_bands: list = setting([[27.5, 5.0]], "Hz", "rover-induced bands removed before the norm: [[centre, width], ...]",
-                                notch_bands)
-    notch_order: int = setting(2, "-", "Butterworth band-stop order per band (second-order sections)", int_at_least(1))
+    notch_bands: list = setting(
+        [[27.5, 5.0]],
+        "Hz",
+        "rover-induced bands removed before the norm: [[centre, width], ...]",
+        notch_bands,
+    )
+    notch_order: int = setting(
+        2, "-", "Butterworth band-stop order per band (second-order sections)", int_at_least(1)
+    )
     window: int = setting(100, "samples", "sliding window k of the standard deviation", int_at_least(2))
     speed_eps: float = setting(0.05, "m/s", "floor epsilon of the speed in the speed normalisation", positive)
     imu_max: float = setting(5.0, "1/s", "V_imu_hat that maps to V_imu = 1 ((m/s^2)/(m/s))", positive)
     rate_tolerance: float = setting(
-        0.1, "-", "a measured rate deviating from sample_rate by more than this fraction is rejected (the notch bands "
-        "would land on the wrong frequencies; usually a wrong sample_rate or imu_csv.time_unit)", fraction)
-    max_gap: float = setting(0.1, "s", "a step between stamps longer than this is a gap (filter state is reset)", positive)
+        0.1,
+        "-",
+        "a measured rate deviating from sample_rate by more than this fraction is rejected (the notch bands "
+        "would land on the wrong frequencies; usually a wrong sample_rate or imu_csv.time_unit)",
+        fraction,
+    )
+    max_gap: float = setting(
+        0.1, "s", "a step between stamps longer than this is a gap (filter state is reset)", positive
+    )
     gravity: str = setting(
-        "keep", "-", "'keep': norm of the filtered acceleration as measured, gravity included (the paper's input; "
+        "keep",
+        "-",
+        "'keep': norm of the filtered acceleration as measured, gravity included (the paper's input; "
         "the window std removes the constant |g| only while the speed is constant, as with the paper's constant "
         "speed commands: a varying speed makes |g|/v vary and the score measure speed changes); 'highpass': remove "
         "gravity and slow tilt per axis with a causal Butterworth high-pass at highpass_hz before the norm "
         "(use it when the speed varies, e.g. wheel odometry)",
-        choices=("keep", "highpass"))
-    highpass_hz: float = setting(0.5, "Hz", "corner of the per-axis high-pass used when gravity = 'highpass'", positive)
+        choices=("keep", "highpass"),
+    )
+    highpass_hz: float = setting(
+        0.5, "Hz", "corner of the per-axis high-pass used when gravity = 'highpass'", positive
+    )
     highpass_order: int = setting(2, "-", "Butterworth order of that high-pass", int_at_least(1))
     imu_max_percentile: float = setting(
-        99.0, "%", "percentile of V_imu_hat (samples taken while moving) proposed as imu_max by the calibration helper",
-        lambda v: None if _is_num(v) and 0 < v <= 100 else "must be a number in (0, 100]")
-    spectrum_segment: float = setting(2.0, "s", "Welch segment length of the resonance finder (resolution 1/segment Hz)",
-                                      positive)
+        99.0,
+        "%",
+        "percentile of V_imu_hat (samples taken while moving) proposed as imu_max by the calibration helper",
+        lambda v: None if _is_num(v) and 0 < v <= 100 else "must be a number in (0, 100]",
+    )
+    spectrum_segment: float = setting(
+        2.0, "s", "Welch segment length of the resonance finder (resolution 1/segment Hz)", positive
+    )
     spectrum_prominence: float = setting(
-        10.0, "dB", "a spectral peak must stand this far above its surroundings (scipy find_peaks prominence)", positive)
+        10.0,
+        "dB",
+        "a spectral peak must stand this far above its surroundings (scipy find_peaks prominence)",
+        positive,
+    )
     spectrum_tolerance: float = setting(
-        1.0, "Hz", "peaks of the stationary and moving spectra closer than this are the same (rover-induced) line",
-        positive)
+        1.0,
+        "Hz",
+        "peaks of the stationary and moving spectra closer than this are the same (rover-induced) line",
+        positive,
+    )
     spectrum_min_width: float = setting(
-        5.0, "Hz", "narrowest notch band written for a found line (the paper's 5 Hz); wider if the line is wider",
-        positive)
+        5.0,
+        "Hz",
+        "narrowest notch band written for a found line (the paper's 5 Hz); wider if the line is wider",
+        positive,
+    )
     spectrum_fmin: float = setting(
-        2.0, "Hz", "peaks below this are ignored (body motion and driving dynamics, not a resonance to notch)",
-        non_negative)
+        2.0,
+        "Hz",
+        "peaks below this are ignored (body motion and driving dynamics, not a resonance to notch)",
+        non_negative,
+    )
 
 
 @dataclass(frozen=True)
@@ -164,35 +227,69 @@ class ImuCsvConfig:
     accel_columns: list = setting(["ax", "ay", "az"], "-", "IMU CSV columns of linear acceleration x, y, z")
     accel_unit: str = setting("m/s^2", "-", "unit of the acceleration columns", choices=("m/s^2", "g"))
     speed_time_column: str = setting("time", "-", "speed CSV column holding the time stamp")
-    speed_time_unit: str = setting("s", "-", "unit of the speed CSV time column", choices=("s", "ms", "us", "ns"))
-    speed_columns: list = setting(["v"], "-", "speed CSV column(s); several are averaged in absolute value (wheels)")
+    speed_time_unit: str = setting(
+        "s", "-", "unit of the speed CSV time column", choices=("s", "ms", "us", "ns")
+    )
+    speed_columns: list = setting(
+        ["v"], "-", "speed CSV column(s); several are averaged in absolute value (wheels)"
+    )
 
 
 @dataclass(frozen=True)
 class RlsConfig:
     """Online correction V_corrected = alpha * V_pc + beta by recursive least squares."""
 
-    forgetting: float = setting(0.995, "-", "forgetting factor lambda", lambda v: None if _is_num(v) and 0 < v <= 1
-                                else "must be a number in (0, 1]")
-    theta0: list = setting([1.0, 0.0], "-", "initial [alpha, beta] (identity mapping)",
-                           lambda v: None if _pair(v) else "must be [alpha, beta]")
+    forgetting: float = setting(
+        0.995,
+        "-",
+        "forgetting factor lambda",
+        lambda v: None if _is_num(v) and 0 < v <= 1 else "must be a number in (0, 1]",
+    )
+    theta0: list = setting(
+        [1.0, 0.0],
+        "-",
+        "initial [alpha, beta] (identity mapping)",
+        lambda v: None if _pair(v) else "must be [alpha, beta]",
+    )
     p0: float = setting(10.0, "-", "initial covariance P = p0 * I", positive)
     denom_floor: float = setting(1e-6, "-", "floor of the gain denominator lambda + x^T P x", positive)
-    gate: float = setting(0.5, "score", "skip an update whose |V_imu - x^T theta| exceeds this (residual gating)",
-                          positive)
-    gate_sigmas: float = setting(4.0, "sigma", "innovation gate: also skip only beyond this many expected residual "
-                                 "std (0: fixed gate)", non_negative)
-    gate_sigma0: float = setting(0.1, "score", "residual std assumed before any observation (innovation gate)", positive)
+    gate: float = setting(
+        0.5, "score", "skip an update whose |V_imu - x^T theta| exceeds this (residual gating)", positive
+    )
+    gate_sigmas: float = setting(
+        4.0,
+        "sigma",
+        "innovation gate: also skip only beyond this many expected residual std (0: fixed gate)",
+        non_negative,
+    )
+    gate_sigma0: float = setting(
+        0.1, "score", "residual std assumed before any observation (innovation gate)", positive
+    )
     gate_patience: int = setting(
-        10, "updates", "after this many consecutive gated residuals the change is taken as real: P is reset to "
-        "p0 * I and the update is accepted (0 disables gating)", int_at_least(0))
+        10,
+        "updates",
+        "after this many consecutive gated residuals the change is taken as real: P is reset to "
+        "p0 * I and the update is accepted (0 disables gating)",
+        int_at_least(0),
+    )
     alpha_bounds: list = setting([0.0, 5.0], "-", "alpha is clipped to [low, high]", bounds)
     beta_bounds: list = setting([-1.0, 1.0], "-", "beta is clipped to [low, high]", bounds)
-    inflation: float = setting(1e-6, "-", "added to the diagonal of P when it stops being symmetric positive definite "
-                               "(P is reset to p0 * I if that does not restore it)", positive)
-    p_max: float = setting(1e6, "-", "P is reset to p0 * I when its trace exceeds this (covariance wind-up under "
-                           "poor excitation)", positive)
-    clip_output: bool = setting(True, "-", "clip the corrected score alpha * V_pc + beta to the score range [0, 1]")
+    inflation: float = setting(
+        1e-6,
+        "-",
+        "added to the diagonal of P when it stops being symmetric positive definite "
+        "(P is reset to p0 * I if that does not restore it)",
+        positive,
+    )
+    p_max: float = setting(
+        1e6,
+        "-",
+        "P is reset to p0 * I when its trace exceeds this (covariance wind-up under poor excitation)",
+        positive,
+    )
+    clip_output: bool = setting(
+        True, "-", "clip the corrected score alpha * V_pc + beta to the score range [0, 1]"
+    )
 
 
 @dataclass(frozen=True)
@@ -203,34 +300,63 @@ class BagConfig:
     cloud_topic: str = setting("/cloud_map", "-", "sensor_msgs/PointCloud2 accumulated SLAM map topic")
     pose_source: str = setting("tf", "-", "where the rover pose comes from", choices=("tf", "odom"))
     tf_topic: str = setting("/tf", "-", "tf2_msgs/TFMessage topic")
-    odom_topic: str = setting("/odom", "-", "nav_msgs/Odometry topic (pose if pose_source=odom; speed if speed_source=odom)")
+    odom_topic: str = setting(
+        "/odom", "-", "nav_msgs/Odometry topic (pose if pose_source=odom; speed if speed_source=odom)"
+    )
     speed_source: str = setting("cmd_vel", "-", "where the speed comes from", choices=("cmd_vel", "odom"))
     cmd_vel_topic: str = setting("/cmd_vel", "-", "geometry_msgs/Twist (or TwistStamped) topic")
     map_frame: str = setting("map", "-", "fixed frame of the map and the poses")
     base_frame: str = setting("base_footprint", "-", "rover body frame")
-    tf_static_topic: str = setting("/tf_static", "-", "tf2_msgs/TFMessage topic of static transforms (optional)")
+    tf_static_topic: str = setting(
+        "/tf_static", "-", "tf2_msgs/TFMessage topic of static transforms (optional)"
+    )
     stamp_source: str = setting(
-        "header", "-", "time of a record: 'header' (message stamp; bag time if the stamp is zero or the message "
-        "has no header) or 'bag' (receive time of every message)", choices=("header", "bag"))
+        "header",
+        "-",
+        "time of a record: 'header' (message stamp; bag time if the stamp is zero or the message "
+        "has no header) or 'bag' (receive time of every message)",
+        choices=("header", "bag"),
+    )
     reorder_window: float = setting(
-        0.5, "s", "records are sorted by stamp within this window across topics; a record later than that is "
-        "dropped (a late cloud is re-stamped instead) and reported", non_negative)
-    max_time_jump: float = setting(1.0, "s", "a forward step between stamps of the IMU or pose stream longer than "
-                                   "this is reported as a time jump", positive)
-    max_pose_gap: float = setting(0.5, "s", "no pose for longer than this is reported as a pose gap", positive)
+        0.5,
+        "s",
+        "records are sorted by stamp within this window across topics; a record later than that is "
+        "dropped (a late cloud is re-stamped instead) and reported",
+        non_negative,
+    )
+    max_time_jump: float = setting(
+        1.0,
+        "s",
+        "a forward step between stamps of the IMU or pose stream longer than this is reported as a time jump",
+        positive,
+    )
+    max_pose_gap: float = setting(
+        0.5, "s", "no pose for longer than this is reported as a pose gap", positive
+    )
 
 
 @dataclass(frozen=True)
 class EstimatorConfig:
     """When an update runs and what it observes."""
 
-    hysteresis: float = setting(0.05, "m", "the rover must be this far inside a new cell before it counts as entered",
-                                non_negative)
-    min_samples: int = setting(20, "samples", "a cell is observed only from at least this many IMU samples taken while moving",
-                               int_at_least(1))
-    min_speed: float = setting(0.02, "m/s", "samples taken slower than this are not used for observation", non_negative)
-    log_radius: int = setting(12, "cells", "predictions of cells up to this many cells away are logged at each update",
-                              int_at_least(0))
+    hysteresis: float = setting(
+        0.05, "m", "the rover must be this far inside a new cell before it counts as entered", non_negative
+    )
+    min_samples: int = setting(
+        20,
+        "samples",
+        "a cell is observed only from at least this many IMU samples taken while moving",
+        int_at_least(1),
+    )
+    min_speed: float = setting(
+        0.02, "m/s", "samples taken slower than this are not used for observation", non_negative
+    )
+    log_radius: int = setting(
+        12,
+        "cells",
+        "predictions of cells up to this many cells away are logged at each update",
+        int_at_least(0),
+    )
 
 
 @dataclass(frozen=True)
@@ -249,8 +375,10 @@ class Config:
         for sec in fields(self):
             _validate_section(sec.name, getattr(self, sec.name))
         if self.grid.window < self.grid.resolution:
-            raise ConfigError(f"grid.window = {self.grid.window} m is smaller than one cell "
-                              f"(grid.resolution = {self.grid.resolution} m)")
+            raise ConfigError(
+                f"grid.window = {self.grid.window} m is smaller than one cell "
+                f"(grid.resolution = {self.grid.resolution} m)"
+            )
 
     def replace(self, **sections: dict) -> Config:
         """A copy with some keys changed: ``cfg.replace(grid={"resolution": 0.5})``."""
@@ -291,15 +419,19 @@ def _merge(base: dict, over: dict) -> dict:
 
 def to_dict(cfg: Config) -> dict:
     """Plain nested dict of a config (lists, not tuples)."""
-    return {s.name: {f.name: _copy(getattr(getattr(cfg, s.name), f.name)) for f in fields(getattr(cfg, s.name))}
-            for s in fields(cfg)}
+    return {
+        s.name: {f.name: _copy(getattr(getattr(cfg, s.name), f.name)) for f in fields(getattr(cfg, s.name))}
+        for s in fields(cfg)
+    }
 
 
 def from_dict(d: dict | None, source: str = "config") -> Config:
     """Build a validated Config from a (partial) nested dict; unknown keys are rejected."""
     d = d or {}
     if not isinstance(d, dict):
-        raise ConfigError(f"{source}: expected a mapping of sections (grid:, roughness:, ...), got {type(d).__name__}")
+        raise ConfigError(
+            f"{source}: expected a mapping of sections (grid:, roughness:, ...), got {type(d).__name__}"
+        )
     sections = {s.name: s for s in fields(Config)}
     kwargs = {}
     for name, values in d.items():
@@ -355,8 +487,11 @@ def load_config(path: str | os.PathLike | None = None, overrides: dict | None = 
 def describe(cfg: Config | None = None) -> str:
     """The config as commented YAML: every key with its unit and description."""
     cfg = cfg or Config()
-    lines = ["# RoughSense configuration. Every key, its unit and meaning; values are the paper's defaults.",
-             "# A config file needs only the keys it changes. Unknown keys are an error.", ""]
+    lines = [
+        "# RoughSense configuration. Every key, its unit and meaning; values are the paper's defaults.",
+        "# A config file needs only the keys it changes. Unknown keys are an error.",
+        "",
+    ]
     for s in fields(cfg):
         sec = getattr(cfg, s.name)
         lines.append(f"{s.name}:  # {type(sec).__doc__.strip().splitlines()[0]}")
@@ -388,6 +523,20 @@ def field_docs() -> dict[str, tuple[str, str]]:
     return out
 
 
-__all__ = ["Config", "GridConfig", "RoughnessConfig", "ImuConfig", "ImuCsvConfig", "RlsConfig", "BagConfig",
-           "EstimatorConfig", "load_config", "from_dict", "to_dict", "describe", "save_config", "atomic_write_text",
-           "field_docs"]
+__all__ = [
+    "Config",
+    "GridConfig",
+    "RoughnessConfig",
+    "ImuConfig",
+    "ImuCsvConfig",
+    "RlsConfig",
+    "BagConfig",
+    "EstimatorConfig",
+    "load_config",
+    "from_dict",
+    "to_dict",
+    "describe",
+    "save_config",
+    "atomic_write_text",
+    "field_docs",
+]

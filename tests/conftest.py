@@ -17,8 +17,10 @@ BOREALTC = Path(os.environ.get("ROUGHSENSE_BOREALTC", REPO.parent / "shared" / "
 @pytest.fixture
 def borealtc_dir() -> Path:
     if not BOREALTC.is_dir():
-        pytest.skip(f"BorealTC data not found at {BOREALTC} (set ROUGHSENSE_BOREALTC to a download of "
-                    f"norlab-ulaval/BorealTC data/borealtc)")
+        pytest.skip(
+            f"BorealTC data not found at {BOREALTC} (set ROUGHSENSE_BOREALTC to a download of "
+            f"norlab-ulaval/BorealTC data/borealtc)"
+        )
     return BOREALTC
 
 

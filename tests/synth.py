@@ -22,8 +22,19 @@ def make_map(seed=0, length=10.0, width=3.0, density=400.0):
     return np.c_[xy, z]
 
 
-def make_run(seed=0, speed=0.3, length=9.0, imu_rate=200.0, pose_rate=20.0, gain=0.6, offset=0.1,
-             imu_max=5.0, pc_max=0.05, t0=100.0, n_clouds=2):
+def make_run(
+    seed=0,
+    speed=0.3,
+    length=9.0,
+    imu_rate=200.0,
+    pose_rate=20.0,
+    gain=0.6,
+    offset=0.1,
+    imu_max=5.0,
+    pc_max=0.05,
+    t0=100.0,
+    n_clouds=2,
+):
     """Records in time order. The IMU vibration is chosen so that V_imu ~ gain * V_pc + offset."""
     rng = np.random.default_rng(seed + 1)
     pts = make_map(seed, length + 1.0)
@@ -31,8 +42,8 @@ def make_run(seed=0, speed=0.3, length=9.0, imu_rate=200.0, pose_rate=20.0, gain
     t_imu = t0 + np.arange(0.0, dur, 1.0 / imu_rate)
     x = (t_imu - t0) * speed
     v_pc = np.clip(roughness_sigma(x) / pc_max, 0, 1)
-    target_raw = (gain * v_pc + offset) * imu_max          # V_imu_hat wanted [1/s]
-    amp = target_raw * speed                                # std of |acc| = target * v
+    target_raw = (gain * v_pc + offset) * imu_max  # V_imu_hat wanted [1/s]
+    amp = target_raw * speed  # std of |acc| = target * v
     acc = np.zeros((t_imu.size, 3))
     acc[:, 2] = 9.81 + rng.normal(0.0, 1.0, t_imu.size) * amp
     acc[:, 0] = rng.normal(0.0, 0.01, t_imu.size)
@@ -54,5 +65,5 @@ def make_run(seed=0, speed=0.3, length=9.0, imu_rate=200.0, pose_rate=20.0, gain
         elif kind == 2:
             recs.append(Speed(t, speed))
         else:
-            recs.append(ImuBatch(t_imu[i:i + chunk], acc[i:i + chunk]))
+            recs.append(ImuBatch(t_imu[i : i + chunk], acc[i : i + chunk]))
     return recs

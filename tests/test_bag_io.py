@@ -33,7 +33,15 @@ def synthetic_run() -> list:
         recs.append(ImuSample(T0 + i / 200, *map(float, a)))
     for i in range(20):
         phi = 2 * math.pi * i / 20
-        recs.append(Pose(T0 + i / 20, 2 * math.cos(phi), 2 * math.sin(phi), 0.01 * i, *yaw_quaternion(phi + math.pi / 2)))
+        recs.append(
+            Pose(
+                T0 + i / 20,
+                2 * math.cos(phi),
+                2 * math.sin(phi),
+                0.01 * i,
+                *yaw_quaternion(phi + math.pi / 2),
+            )
+        )
     for i in range(10):
         recs.append(Speed(T0 + 0.003 + i / 10, 0.6 + 0.01 * i))
     for k, t in enumerate((0.3, 0.8)):
@@ -46,7 +54,10 @@ def synthetic_run() -> list:
 def bags(tmp_path_factory):
     d = tmp_path_factory.mktemp("bags")
     recs = synthetic_run()
-    paths = {fmt: write_bag(d / name, recs, BagConfig(), fmt=fmt, odom_drift=DRIFT) for fmt, name in FORMATS.items()}
+    paths = {
+        fmt: write_bag(d / name, recs, BagConfig(), fmt=fmt, odom_drift=DRIFT)
+        for fmt, name in FORMATS.items()
+    }
     return recs, paths
 
 
@@ -62,8 +73,11 @@ def _split(recs):
 
 def _pose_close(a: Pose, b: Pose, tol=1e-9) -> bool:
     qa, qb = np.array([a.qx, a.qy, a.qz, a.qw]), np.array([b.qx, b.qy, b.qz, b.qw])
-    return (abs(a.t - b.t) < 1e-6 and np.allclose([a.x, a.y, a.z], [b.x, b.y, b.z], atol=tol)
-            and min(np.abs(qa - qb).max(), np.abs(qa + qb).max()) < tol)
+    return (
+        abs(a.t - b.t) < 1e-6
+        and np.allclose([a.x, a.y, a.z], [b.x, b.y, b.z], atol=tol)
+        and min(np.abs(qa - qb).max(), np.abs(qa + qb).max()) < tol
+    )
 
 
 @pytest.mark.parametrize("fmt", list(FORMATS))
@@ -111,8 +125,13 @@ def test_bag_metadata_and_batches(bags):
     assert info.format == "ros2-mcap" and info.message_count == 200 + 20 + 20 + 10 + 2
     assert info.start == pytest.approx(T0) and info.duration == pytest.approx(0.995, abs=1e-6)
     tab = info.table()
-    assert dict(zip(tab.topic, tab["count"])) == {"/livox/imu": 200, "/tf": 20, "/odom": 20, "/cmd_vel": 10,
-                                                   "/cloud_map": 2}
+    assert dict(zip(tab.topic, tab["count"])) == {
+        "/livox/imu": 200,
+        "/tf": 20,
+        "/odom": 20,
+        "/cmd_vel": 10,
+        "/cloud_map": 2,
+    }
     assert dict(zip(tab.topic, tab.type))["/tf"] == "tf2_msgs/msg/TFMessage"
     with open_bag(paths["ros1"]) as bag:
         assert bag.topics["/livox/imu"].count == 200
@@ -122,8 +141,9 @@ def test_bag_metadata_and_batches(bags):
     batches = [r for r in batched if isinstance(r, ImuBatch)]
     assert sum(len(b) for b in batches) == 200 and max(len(b) for b in batches) <= 64
     singles = _split(_read(paths["ros1"])[0])[ImuSample]
-    np.testing.assert_array_equal(np.concatenate([b.acc for b in batches]),
-                                  [[s.ax, s.ay, s.az] for s in singles])
+    np.testing.assert_array_equal(
+        np.concatenate([b.acc for b in batches]), [[s.ax, s.ay, s.az] for s in singles]
+    )
 
 
 def test_info_cli_prints_topics(bags, capsys):
@@ -146,7 +166,9 @@ def test_pose_and_speed_from_odometry(bags, fmt):
     # odometry pose is odom->base; map->odom comes from /tf
     assert len(got[Pose]) == 20 and all(_pose_close(g, w) for g, w in zip(got[Pose], want[Pose]))
     # odometry twist = latest cmd_vel speed at the pose time (0 before the first one)
-    speeds = [0.0] + [0.6 + 0.01 * ((i - 1) // 2) for i in range(1, 20)]  # pose i at i/20 s, speed j at j/10 + 0.003 s
+    speeds = [0.0] + [
+        0.6 + 0.01 * ((i - 1) // 2) for i in range(1, 20)
+    ]  # pose i at i/20 s, speed j at j/10 + 0.003 s
     np.testing.assert_allclose([s.v for s in got[Speed]], speeds)
 
 
@@ -160,23 +182,42 @@ def test_tf_chain_hand_computed(tmp_path):
     def tfmsg(t_ns, parent, child, xyz, yaw):
         q = yaw_quaternion(yaw)
         tr = T["geometry_msgs/msg/TransformStamped"](
-            header=make_header(ts, t_ns, parent), child_frame_id=child,
+            header=make_header(ts, t_ns, parent),
+            child_frame_id=child,
             transform=T["geometry_msgs/msg/Transform"](
                 translation=T["geometry_msgs/msg/Vector3"](x=xyz[0], y=xyz[1], z=xyz[2]),
-                rotation=T["geometry_msgs/msg/Quaternion"](x=q[0], y=q[1], z=q[2], w=q[3])))
+                rotation=T["geometry_msgs/msg/Quaternion"](x=q[0], y=q[1], z=q[2], w=q[3]),
+            ),
+        )
         return T["tf2_msgs/msg/TFMessage"](transforms=[tr])
 
     base = [ImuSample(T0 + i / 200, 0.0, 0.0, 9.81) for i in range(20)] + [Speed(T0, 0.5)]
     msgs = ros_messages(base)
     s = 1_000_000_000
     t0 = int(T0 * s)
-    msgs += [BagMessage("/tf_static", "tf2_msgs/msg/TFMessage", t0, tfmsg(t0, "map", "odom", (1.0, 2.0, 0.0), math.pi / 2)),
-             BagMessage("/tf", "tf2_msgs/msg/TFMessage", t0 + s // 100,
-                        tfmsg(t0 + s // 100, "odom", "base_footprint", (3.0, 0.0, 0.0), math.pi / 2)),
-             BagMessage("/tf", "tf2_msgs/msg/TFMessage", t0 + s // 20,
-                        tfmsg(t0 + s // 20, "/odom", "base_footprint", (3.0, 1.0, 0.0), 0.0)),
-             BagMessage("/cloud_map", "sensor_msgs/msg/PointCloud2", t0 + s // 50,
-                        encode_pointcloud2(ts, np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 2.0]]), t0 + s // 50, "odom"))]
+    msgs += [
+        BagMessage(
+            "/tf_static", "tf2_msgs/msg/TFMessage", t0, tfmsg(t0, "map", "odom", (1.0, 2.0, 0.0), math.pi / 2)
+        ),
+        BagMessage(
+            "/tf",
+            "tf2_msgs/msg/TFMessage",
+            t0 + s // 100,
+            tfmsg(t0 + s // 100, "odom", "base_footprint", (3.0, 0.0, 0.0), math.pi / 2),
+        ),
+        BagMessage(
+            "/tf",
+            "tf2_msgs/msg/TFMessage",
+            t0 + s // 20,
+            tfmsg(t0 + s // 20, "/odom", "base_footprint", (3.0, 1.0, 0.0), 0.0),
+        ),
+        BagMessage(
+            "/cloud_map",
+            "sensor_msgs/msg/PointCloud2",
+            t0 + s // 50,
+            encode_pointcloud2(ts, np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 2.0]]), t0 + s // 50, "odom"),
+        ),
+    ]
     path = write_messages(tmp_path / "chain", sorted(msgs, key=lambda m: m.t_ns))
     out, rep = _read(path)
     assert rep.ok, rep.warnings()
@@ -184,7 +225,9 @@ def test_tf_chain_hand_computed(tmp_path):
     assert len(poses) == 2  # one per update of the lowest dynamic edge; the static edge emits none
     p = poses[0]
     assert p.t == pytest.approx(T0 + 0.01)
-    np.testing.assert_allclose([p.x, p.y, p.z, p.qx, p.qy, p.qz, abs(p.qw)], [1, 5, 0, 0, 0, 1, 0], atol=1e-12)
+    np.testing.assert_allclose(
+        [p.x, p.y, p.z, p.qx, p.qy, p.qz, abs(p.qw)], [1, 5, 0, 0, 0, 1, 0], atol=1e-12
+    )
     assert p.yaw == pytest.approx(math.pi, abs=1e-12) or p.yaw == pytest.approx(-math.pi, abs=1e-12)
     # second: odom->base = (3, 1, 0), yaw 0 -> map: (1, 2) + Rz(90)(3, 1) = (1 - 1, 2 + 3) = (0, 5), yaw 90
     q = poses[1]
@@ -205,10 +248,17 @@ def test_missing_topic_lists_the_bag_topics(bags):
         open_bag(paths["ros2"], BagConfig(imu_topic="/imu/data"))
     msg = str(e.value)
     assert "missing topic /imu/data" in msg and "sensor_msgs/msg/Imu" in msg
-    for topic, typ, n in [("/livox/imu", "sensor_msgs/msg/Imu", 200), ("/tf", "tf2_msgs/msg/TFMessage", 20),
-                          ("/cloud_map", "sensor_msgs/msg/PointCloud2", 2), ("/cmd_vel", "geometry_msgs/msg/Twist", 10)]:
+    for topic, typ, n in [
+        ("/livox/imu", "sensor_msgs/msg/Imu", 200),
+        ("/tf", "tf2_msgs/msg/TFMessage", 20),
+        ("/cloud_map", "sensor_msgs/msg/PointCloud2", 2),
+        ("/cmd_vel", "geometry_msgs/msg/Twist", 10),
+    ]:
         assert f"{topic}  " in msg and typ in msg and f"({n} messages)" in msg
-    with pytest.raises(BagError, match=r"topic /livox/imu .* has type sensor_msgs/msg/Imu, expected sensor_msgs/msg/PointCloud2"):
+    with pytest.raises(
+        BagError,
+        match=r"topic /livox/imu .* has type sensor_msgs/msg/Imu, expected sensor_msgs/msg/PointCloud2",
+    ):
         open_bag(paths["ros1"], BagConfig(cloud_topic="/livox/imu"))
 
 
@@ -231,9 +281,15 @@ def test_bad_paths(tmp_path):
 def test_corrupt_messages_are_skipped_and_reported(tmp_path, fmt):
     recs = synthetic_run()
     msgs = ros_messages(recs, fmt=fmt, odom_drift=DRIFT)
-    garbage = BagMessage("/livox/imu", "sensor_msgs/msg/Imu", int((T0 + 0.5012) * 1e9), b"\x00\x01\x00\x00garbage!")
-    bad_cloud = BagMessage("/cloud_map", "sensor_msgs/msg/PointCloud2", int((T0 + 0.6) * 1e9), bytes(range(7)))
-    path = write_messages(tmp_path / FORMATS[fmt], sorted(msgs + [garbage, bad_cloud], key=lambda m: m.t_ns), fmt)
+    garbage = BagMessage(
+        "/livox/imu", "sensor_msgs/msg/Imu", int((T0 + 0.5012) * 1e9), b"\x00\x01\x00\x00garbage!"
+    )
+    bad_cloud = BagMessage(
+        "/cloud_map", "sensor_msgs/msg/PointCloud2", int((T0 + 0.6) * 1e9), bytes(range(7))
+    )
+    path = write_messages(
+        tmp_path / FORMATS[fmt], sorted(msgs + [garbage, bad_cloud], key=lambda m: m.t_ns), fmt
+    )
     out, rep = _read(path)
     assert rep.corrupt == {"/livox/imu": 1, "/cloud_map": 1}
     assert any("could not be decoded" in w and "/livox/imu" in w for w in rep.warnings())
@@ -262,7 +318,11 @@ def test_out_of_order_stamps_time_jump_and_pose_gap(tmp_path):
             m = dataclasses.replace(m, t_ns=m.t_ns + dt)
         shifted.append(m)
     # and no TF at all between 0.2 s and 0.5 s: a pose gap of 0.3 s > max_pose_gap 0.25 s
-    shifted = [m for m in shifted if not (m.topic == "/tf" and int((T0 + 0.2) * 1e9) < m.t_ns < int((T0 + 0.5) * 1e9))]
+    shifted = [
+        m
+        for m in shifted
+        if not (m.topic == "/tf" and int((T0 + 0.2) * 1e9) < m.t_ns < int((T0 + 0.5) * 1e9))
+    ]
     path = write_messages(tmp_path / "odd", shifted)
     out, rep = _read(path, BagConfig(max_pose_gap=0.25))
     assert rep.out_of_order == {"/livox/imu": 1}
@@ -275,7 +335,11 @@ def test_out_of_order_stamps_time_jump_and_pose_gap(tmp_path):
     gaps = [(round(t0, 3), round(t1, 3)) for t0, t1 in rep.pose_gaps]
     assert (T0 + 0.2, T0 + 0.5) in gaps and (T0 + 0.55, T0 + 5.6) in gaps
     text = "\n".join(rep.warnings())
-    assert "time jump of 5.005 s" in text and "no pose for 0.300 s" in text and "earlier than the previous" in text
+    assert (
+        "time jump of 5.005 s" in text
+        and "no pose for 0.300 s" in text
+        and "earlier than the previous" in text
+    )
 
 
 def test_late_records_zero_stamps_and_unresolved_cloud_frame(tmp_path):
@@ -292,14 +356,24 @@ def test_late_records_zero_stamps_and_unresolved_cloud_frame(tmp_path):
     imu[120].msg.header.stamp = time_msg(ts, 0)
     path = write_messages(tmp_path / "late", sorted(msgs, key=lambda m: m.t_ns))
     out, rep = _read(path)
-    assert rep.late_dropped == {"/livox/imu": 1} and rep.late_clouds == 1 and rep.zero_stamps == {"/livox/imu": 1}
+    assert (
+        rep.late_dropped == {"/livox/imu": 1}
+        and rep.late_clouds == 1
+        and rep.zero_stamps == {"/livox/imu": 1}
+    )
     clouds = _split(out)[CloudMap]
     assert len(clouds) == 1 and clouds[0].meta["late_stamp"] == pytest.approx(T0 - 1.2)
     assert [r.t for r in out] == sorted(r.t for r in out)
     assert len(_split(out)[ImuSample]) == 199
     # a cloud in a frame that TF never connects to the map: error naming both frames
-    msgs2 = ros_messages(recs) + [BagMessage("/cloud_map", "sensor_msgs/msg/PointCloud2", int((T0 + 0.5) * s),
-                                             encode_pointcloud2(ts, np.ones((5, 3)), int((T0 + 0.5) * s), "velodyne"))]
+    msgs2 = ros_messages(recs) + [
+        BagMessage(
+            "/cloud_map",
+            "sensor_msgs/msg/PointCloud2",
+            int((T0 + 0.5) * s),
+            encode_pointcloud2(ts, np.ones((5, 3)), int((T0 + 0.5) * s), "velodyne"),
+        )
+    ]
     path2 = write_messages(tmp_path / "noframe", sorted(msgs2, key=lambda m: m.t_ns))
     with pytest.raises(BagError, match=r"frame 'velodyne'.*from 'map'"):
         _read(path2)
@@ -330,7 +404,7 @@ def test_damaged_chunk_keeps_what_was_read(tmp_path):
     p = write_bag(tmp_path / "run.bag", synthetic_run(), fmt="ros1")
     data = bytearray(p.read_bytes())
     mid = len(data) // 2
-    data[mid:mid + 200] = b"\xff" * 200
+    data[mid : mid + 200] = b"\xff" * 200
     p.write_bytes(bytes(data))
     out, rep = _read(p)
     assert rep.truncated and "reading stopped early" in rep.warnings()[-1]

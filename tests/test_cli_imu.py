@@ -81,8 +81,17 @@ def test_imu_command_errors_return_2_with_one_line(logs, capsys):
 
 def test_spectrum_command_writes_loadable_bands_and_figure(logs, capsys):
     out = logs / "spec"
-    rc = main(["spectrum", "--stationary", str(logs / "stationary.csv"), "--moving", str(logs / "moving.csv"),
-               "-o", str(out)])
+    rc = main(
+        [
+            "spectrum",
+            "--stationary",
+            str(logs / "stationary.csv"),
+            "--moving",
+            str(logs / "moving.csv"),
+            "-o",
+            str(out),
+        ]
+    )
     assert rc == 0
     bands = load_config(out / "notch_bands.yaml").imu.notch_bands
     assert len(bands) == 1 and abs(bands[0][0] - 27.5) <= 0.5
@@ -96,11 +105,37 @@ def test_spectrum_command_writes_loadable_bands_and_figure(logs, capsys):
 
 
 def test_spectrum_command_errors(logs, capsys):
-    assert main(["spectrum", "--stationary", str(logs / "gone.csv"), "--moving", str(logs / "moving.csv"),
-                 "-o", str(logs / "s2")]) == 2
+    assert (
+        main(
+            [
+                "spectrum",
+                "--stationary",
+                str(logs / "gone.csv"),
+                "--moving",
+                str(logs / "moving.csv"),
+                "-o",
+                str(logs / "s2"),
+            ]
+        )
+        == 2
+    )
     _one_line_error(capsys, "gone.csv", "does not exist")
     cfg = logs / "rate.yaml"
     cfg.write_text("imu:\n  sample_rate: 100.0\n")
-    assert main(["spectrum", "--stationary", str(logs / "stationary.csv"), "--moving", str(logs / "moving.csv"),
-                 "--config", str(cfg), "-o", str(logs / "s2")]) == 2
+    assert (
+        main(
+            [
+                "spectrum",
+                "--stationary",
+                str(logs / "stationary.csv"),
+                "--moving",
+                str(logs / "moving.csv"),
+                "--config",
+                str(cfg),
+                "-o",
+                str(logs / "s2"),
+            ]
+        )
+        == 2
+    )
     _one_line_error(capsys, "measured sample rate 200 Hz")

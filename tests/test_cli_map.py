@@ -36,7 +36,9 @@ def test_map_whole_writes_outputs(ply, tmp_path, capsys):
 def test_map_window_with_config(ply, tmp_path, capsys):
     cfg = tmp_path / "c.yaml"
     cfg.write_text("grid:\n  window: 1.0\n")
-    code, stdout, err = run(capsys, "map", ply, "--pose", 1.5, 1.5, 0.0, "--config", cfg, "-o", tmp_path / "w")
+    code, stdout, err = run(
+        capsys, "map", ply, "--pose", 1.5, 1.5, 0.0, "--config", cfg, "-o", tmp_path / "w"
+    )
     assert code == 0, err
     cm = CostMap.load(tmp_path / "w" / "site_costmap.npz")
     assert cm.geometry.shape == (5, 5)
@@ -48,16 +50,28 @@ def write_bytes(path, data):
     return path
 
 
-@pytest.mark.parametrize("maker,match", [
-    (lambda d: d / "missing.ply", "does not exist"),
-    (lambda d: write_bytes(d / "x.txt", b"1 2 3\n"), "unsupported point-cloud extension"),
-    (lambda d: write_bytes(d / "empty.ply", b""), "empty"),
-    (lambda d: write_bytes(d / "junk.ply", np.random.default_rng(0).bytes(2000)), "not a PLY"),
-    (lambda d: write_bytes(d / "junk.pcd", b"hello world\nthis is no pcd\n"), "could not be read as a point cloud"),
-    (lambda d: write_bytes(d / "zero.ply", b"ply\nformat ascii 1.0\nelement vertex 0\nproperty float x\n"
-                           b"property float y\nproperty float z\nend_header\n"), "no points"),
-    (lambda d: d, "is a folder"),
-])
+@pytest.mark.parametrize(
+    "maker,match",
+    [
+        (lambda d: d / "missing.ply", "does not exist"),
+        (lambda d: write_bytes(d / "x.txt", b"1 2 3\n"), "unsupported point-cloud extension"),
+        (lambda d: write_bytes(d / "empty.ply", b""), "empty"),
+        (lambda d: write_bytes(d / "junk.ply", np.random.default_rng(0).bytes(2000)), "not a PLY"),
+        (
+            lambda d: write_bytes(d / "junk.pcd", b"hello world\nthis is no pcd\n"),
+            "could not be read as a point cloud",
+        ),
+        (
+            lambda d: write_bytes(
+                d / "zero.ply",
+                b"ply\nformat ascii 1.0\nelement vertex 0\nproperty float x\n"
+                b"property float y\nproperty float z\nend_header\n",
+            ),
+            "no points",
+        ),
+        (lambda d: d, "is a folder"),
+    ],
+)
 def test_bad_files_one_line_exit_2(tmp_path, capsys, maker, match):
     code, out, err = run(capsys, "map", maker(tmp_path), "-o", tmp_path / "o")
     assert code == 2

@@ -37,7 +37,9 @@ def test_default_yaml_documents_everything_and_overrides_nothing():
     for sec in dataclasses.fields(Config):
         names = {f.name for f in dataclasses.fields(sec.default_factory)}
         assert set(data[sec.name]) == names, f"configs/default.yaml section {sec.name} is out of date"
-    assert p.read_text().strip() == describe(Config()).strip(), "regenerate: roughsense config -o configs/default.yaml"
+    assert p.read_text().strip() == describe(Config()).strip(), (
+        "regenerate: roughsense config -o configs/default.yaml"
+    )
 
 
 def test_yaml_overrides_only_named_keys(tmp_path):
@@ -54,18 +56,21 @@ def test_int_accepted_for_float(tmp_path):
     assert load_config(p).grid.window == 4.0
 
 
-@pytest.mark.parametrize("text,key", [
-    ("grid:\n  resolution: -0.25\n", "grid.resolution"),
-    ("grid:\n  window: 0.1\n", "grid.window"),
-    ("grid:\n  bogus: 1\n", "grid.bogus"),
-    ("nosuch:\n  a: 1\n", "nosuch"),
-    ("roughness:\n  iterations: 0\n", "roughness.iterations"),
-    ("roughness:\n  engine: gpu\n", "roughness.engine"),
-    ("rls:\n  forgetting: 1.5\n", "rls.forgetting"),
-    ("imu:\n  notch_bands: [[27.5, 0]]\n", "imu.notch_bands"),
-    ("grid:\n  min_points: 2.5\n", "grid.min_points"),
-    ("grid:\n  resolution: .nan\n", "grid.resolution"),
-])
+@pytest.mark.parametrize(
+    "text,key",
+    [
+        ("grid:\n  resolution: -0.25\n", "grid.resolution"),
+        ("grid:\n  window: 0.1\n", "grid.window"),
+        ("grid:\n  bogus: 1\n", "grid.bogus"),
+        ("nosuch:\n  a: 1\n", "nosuch"),
+        ("roughness:\n  iterations: 0\n", "roughness.iterations"),
+        ("roughness:\n  engine: gpu\n", "roughness.engine"),
+        ("rls:\n  forgetting: 1.5\n", "rls.forgetting"),
+        ("imu:\n  notch_bands: [[27.5, 0]]\n", "imu.notch_bands"),
+        ("grid:\n  min_points: 2.5\n", "grid.min_points"),
+        ("grid:\n  resolution: .nan\n", "grid.resolution"),
+    ],
+)
 def test_impossible_values_name_the_key(tmp_path, text, key):
     p = tmp_path / "c.yaml"
     p.write_text(text)

@@ -131,8 +131,16 @@ def test_whole_map_independent_of_chunking(chunk):
     whole = compute_roughness(cloud, CFG)
     from roughsense.core.roughness import _engine, _fit_chunked
 
-    fits = _fit_chunked(_engine("batched"), cloud, cloud.ranges(cloud.geometry), 0.0, True, CFG, progress=True,
-                        chunk_cells=chunk)
+    fits = _fit_chunked(
+        _engine("batched"),
+        cloud,
+        cloud.ranges(cloud.geometry),
+        0.0,
+        True,
+        CFG,
+        progress=True,
+        chunk_cells=chunk,
+    )
     np.testing.assert_array_equal(fits.rmse.reshape(whole.geometry.shape), whole.rmse)
     np.testing.assert_array_equal(fits.z.reshape(whole.geometry.shape), whole.z)
     assert GridGeometry.from_points(pts, 0.25) == whole.geometry

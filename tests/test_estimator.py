@@ -117,7 +117,9 @@ def test_observed_layers(run_est):
     obs = cm["observed"] == 1
     assert obs.sum() == sum(1 for u in run_est.updates if np.isfinite(u.v_imu))
     assert np.isfinite(cm["v_imu"][obs]).all() and np.isnan(cm["v_imu"][~obs]).all()
-    np.testing.assert_allclose(cm["v_imu"][obs], np.clip(cm["v_imu_raw"][obs] / Config().imu.imu_max, 0, 1), rtol=1e-6)
+    np.testing.assert_allclose(
+        cm["v_imu"][obs], np.clip(cm["v_imu_raw"][obs] / Config().imu.imu_max, 0, 1), rtol=1e-6
+    )
     last = run_est.updates[-1]
     r, c = last.left_ky - cm.geometry.index0[1], last.left_kx - cm.geometry.index0[0]
     assert cm["alpha"][r, c] == pytest.approx(last.alpha) and cm["beta"][r, c] == pytest.approx(last.beta)

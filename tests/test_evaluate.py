@@ -12,16 +12,31 @@ def hand_log():
     # at update k + 1 (when it leaves it); the last cell is never left, so never observed.
     # At update u every cell ahead is predicted with V_pc = 0.5 and V_corrected = 0.1 k, off by
     # +0.05 for the predictions made at updates 0 and 1.
-    upd = pd.DataFrame({
-        "index": [0, 1, 2, 3, 4], "t": [0.0, 1, 2, 3, 4], "kx": [0, 1, 2, 3, 4], "ky": [0] * 5,
-        "left_kx": [np.nan, 0, 1, 2, 3], "left_ky": [np.nan, 0, 0, 0, 0],
-        "v_imu": [np.nan, 0.0, 0.1, 0.2, 0.3],
-        "prediction_us": [10.0, 20, 30, 40, 50], "observation_us": [1.0, 1, 1, 1, 1],
-    })
+    upd = pd.DataFrame(
+        {
+            "index": [0, 1, 2, 3, 4],
+            "t": [0.0, 1, 2, 3, 4],
+            "kx": [0, 1, 2, 3, 4],
+            "ky": [0] * 5,
+            "left_kx": [np.nan, 0, 1, 2, 3],
+            "left_ky": [np.nan, 0, 0, 0, 0],
+            "v_imu": [np.nan, 0.0, 0.1, 0.2, 0.3],
+            "prediction_us": [10.0, 20, 30, 40, 50],
+            "observation_us": [1.0, 1, 1, 1, 1],
+        }
+    )
     rows = []
     for u in range(5):
         for k in range(u, 5):
-            rows.append({"update": u, "kx": k, "ky": 0, "v_pc": 0.5, "v_corrected": 0.1 * k + (0.05 if u < 2 else 0.0)})
+            rows.append(
+                {
+                    "update": u,
+                    "kx": k,
+                    "ky": 0,
+                    "v_pc": 0.5,
+                    "v_corrected": 0.1 * k + (0.05 if u < 2 else 0.0),
+                }
+            )
     rows.append({"update": 0, "kx": 9, "ky": 9, "v_pc": 0.9, "v_corrected": 0.9})  # never visited: ignored
     return upd, pd.DataFrame(rows)
 
@@ -82,7 +97,9 @@ def test_evaluate_timing_table():
     upd, pred = hand_log()
     ev = evaluate(upd, pred, 0.25)
     t = ev.timing.set_index("block")
-    assert t.loc["prediction", "mean_us"] == pytest.approx(np.mean([20, 30, 40, 50]))  # update 0 observes nothing
+    assert t.loc["prediction", "mean_us"] == pytest.approx(
+        np.mean([20, 30, 40, 50])
+    )  # update 0 observes nothing
     assert t.loc["total", "mean_us"] == pytest.approx(35 + 1)
 
 

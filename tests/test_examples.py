@@ -14,8 +14,12 @@ EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
 
 def run_example(name: str, out: Path, *args: str) -> str:
-    proc = subprocess.run([sys.executable, str(EXAMPLES / f"{name}.py"), "--out", str(out), *args],
-                          capture_output=True, text=True, timeout=600)
+    proc = subprocess.run(
+        [sys.executable, str(EXAMPLES / f"{name}.py"), "--out", str(out), *args],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert proc.returncode == 0, proc.stderr[-2000:]
     return proc.stdout
 
@@ -50,7 +54,7 @@ def test_find_resonances(tmp_path):
 
     bands = yaml.safe_load((tmp_path / "notch.yaml").read_text())["imu"]["notch_bands"]
     assert len(bands) == 1 and bands[0][0] == pytest.approx(27.5, abs=0.3)
-    assert "11.0 Hz" in out   # the terrain line seen only while moving is kept
+    assert "11.0 Hz" in out  # the terrain line seen only while moving is kept
 
 
 def test_export_nav2(tmp_path):
@@ -72,7 +76,7 @@ def test_render_3d(tmp_path):
         img = np.asarray(Image.open(tmp_path / f"{name}.png").convert("RGB"))
         assert img.shape == (600, 960, 3)
         view = img[:, :700].reshape(-1, 3).astype(int)
-        dark = np.all(np.abs(view - [68, 1, 84]) < 40, axis=1).mean()   # smooth ground: dark viridis
+        dark = np.all(np.abs(view - [68, 1, 84]) < 40, axis=1).mean()  # smooth ground: dark viridis
         assert dark > 0.05, name
 
 

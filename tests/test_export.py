@@ -20,7 +20,7 @@ def make_costmap(seed: int = 0) -> CostMap:
     v[2:5, 3:9] = np.nan
     v[0, 0] = 0.0
     v[0, 1] = 1.0
-    v[0, 2] = 0.005   # rounds to cost 0 (half to even), 0.5 % off
+    v[0, 2] = 0.005  # rounds to cost 0 (half to even), 0.5 % off
     v[0, 3] = 0.37
     z = np.tile(np.linspace(-1.0, 2.0, g.nx, dtype=np.float32), (g.ny, 1))
     z[5, 5] = np.nan
@@ -56,7 +56,7 @@ def test_nav2_round_trip(tmp_path, mode):
     assert m.origin == (-7 * 0.25, 3 * 0.25, 0.0)
     assert m.data.shape == cm.geometry.shape
     cost, _, _ = E.layer_costs(cm, "v_pc")
-    if mode == "trinary":   # Nav2 keeps free (cost <= 25), lethal (cost >= 65), unknown
+    if mode == "trinary":  # Nav2 keeps free (cost <= 25), lethal (cost >= 65), unknown
         expect = np.where(cost < 0, -1, np.where(cost <= 25, 0, np.where(cost >= 65, 100, -1)))
     else:
         expect = cost
@@ -66,7 +66,7 @@ def test_nav2_round_trip(tmp_path, mode):
         assert back.geometry == cm.geometry
         v, b = cm["v_pc"], back["v_pc"]
         assert np.array_equal(np.isnan(v), np.isnan(b))
-        assert np.nanmax(np.abs(v - b)) <= 0.005 + 1e-6   # within the 0..100 quantisation
+        assert np.nanmax(np.abs(v - b)) <= 0.005 + 1e-6  # within the 0..100 quantisation
 
 
 def test_nav2_raw_pixels_by_hand(tmp_path):
@@ -100,16 +100,20 @@ def test_nav2_reader_semantics_negate_and_alpha(tmp_path):
 
     img = np.array([[0, 128, 255]], np.uint8)
     Image.fromarray(img, "L").save(tmp_path / "m.pgm")
-    (tmp_path / "m.yaml").write_text("image: m.pgm\nresolution: 0.1\norigin: [0, 0, 0]\nnegate: 1\n"
-                                     "occupied_thresh: 0.65\nfree_thresh: 0.25\n")
+    (tmp_path / "m.yaml").write_text(
+        "image: m.pgm\nresolution: 0.1\norigin: [0, 0, 0]\nnegate: 1\n"
+        "occupied_thresh: 0.65\nfree_thresh: 0.25\n"
+    )
     m = E.read_nav2(tmp_path / "m.yaml")
     # negate: occ = lightness: 0 -> free, 0.502 -> unknown, 1.0 -> occupied
     assert m.data.tolist() == [[0, -1, 100]]
-    rgba = np.array([[[255, 255, 255, 0]]], np.uint8)   # white, transparent: mean(255,255,255,0) = 0.75
+    rgba = np.array([[[255, 255, 255, 0]]], np.uint8)  # white, transparent: mean(255,255,255,0) = 0.75
     Image.fromarray(rgba, "RGBA").save(tmp_path / "a.png")
-    (tmp_path / "a.yaml").write_text("image: a.png\nresolution: 0.1\norigin: [0, 0, 0]\nnegate: 0\n"
-                                     "occupied_thresh: 0.2\nfree_thresh: 0.1\n")
-    assert E.read_nav2(tmp_path / "a.yaml").data.tolist() == [[100]]   # occ = 0.25 > 0.2
+    (tmp_path / "a.yaml").write_text(
+        "image: a.png\nresolution: 0.1\norigin: [0, 0, 0]\nnegate: 0\n"
+        "occupied_thresh: 0.2\nfree_thresh: 0.1\n"
+    )
+    assert E.read_nav2(tmp_path / "a.yaml").data.tolist() == [[100]]  # occ = 0.25 > 0.2
 
 
 def test_nav2_bad_files(tmp_path):
@@ -144,7 +148,7 @@ def test_occupancy_bag_read_back(tmp_path):
     assert msg.info.width == 20 and msg.info.height == 12
     assert msg.info.resolution == pytest.approx(0.25)
     assert (msg.info.origin.position.x, msg.info.origin.position.y) == (-1.75, 0.75)
-    data = np.asarray(msg.data).reshape(12, 20)   # row-major from cell (0, 0) = lower-left
+    data = np.asarray(msg.data).reshape(12, 20)  # row-major from cell (0, 0) = lower-left
     cost, _, _ = E.layer_costs(cm, "v_pc")
     np.testing.assert_array_equal(data, cost)
     assert data[0, :4].tolist() == [0, 100, 0, 37] and data[3, 5] == -1
@@ -153,7 +157,7 @@ def test_occupancy_bag_read_back(tmp_path):
 def test_gridmap_bag_read_back(tmp_path):
     cm = make_costmap()
     bag = E.write_gridmap_bag(cm, tmp_path / "gm", stamp_ns=5)
-    (t, msg), = _read_bag(bag, "grid_map_msgs/msg/GridMap").values()
+    ((t, msg),) = _read_bag(bag, "grid_map_msgs/msg/GridMap").values()
     assert msg.layers == ["v_pc", "z", "v_imu"]
     assert msg.info.resolution == 0.25
     assert msg.info.length_x == pytest.approx(5.0) and msg.info.length_y == pytest.approx(3.0)
@@ -168,7 +172,7 @@ def test_gridmap_bag_read_back(tmp_path):
     back = E.costmap_from_gridmap(msg)
     assert back.geometry == cm.geometry
     for n in cm.names:
-        np.testing.assert_array_equal(back[n], cm[n])   # float32, NaN kept
+        np.testing.assert_array_equal(back[n], cm[n])  # float32, NaN kept
     read = E.read_bag_costmaps(bag)
     assert list(read) == ["/roughsense/grid_map"]
 
@@ -222,8 +226,14 @@ def test_cli_export_ok_and_errors(tmp_path, capsys):
     assert E.read_bag_costmaps(tmp_path / "b")["/roughsense/grid_map"].names == ["v_pc", "z", "v_imu"]
     capsys.readouterr()
     cases = [
-        (["export", str(tmp_path / "missing.npz"), "--format", "nav2", "-o", str(tmp_path / "x")], "does not exist"),
-        (["export", str(src), "--format", "nav2", "--layer", "v_nope", "-o", str(tmp_path / "x")], "no layer 'v_nope'"),
+        (
+            ["export", str(tmp_path / "missing.npz"), "--format", "nav2", "-o", str(tmp_path / "x")],
+            "does not exist",
+        ),
+        (
+            ["export", str(src), "--format", "nav2", "--layer", "v_nope", "-o", str(tmp_path / "x")],
+            "no layer 'v_nope'",
+        ),
         (["export", str(src), "--format", "shapefile", "-o", str(tmp_path / "x")], "unknown export format"),
     ]
     for argv, msg in cases:

@@ -16,13 +16,23 @@ from roughsense.errors import ImuDataError, InputFileError
 from roughsense.io.imu_csv import ImuDataWarning, load_imu_run, read_imu_csv, read_speed_csv
 
 REPO = Path(__file__).resolve().parents[1]
-BOREALTC = Path(os.environ.get("ROUGHSENSE_BOREALTC", Path(__file__).resolve().parents[2] / "shared" / "data" / "borealtc"))
+BOREALTC = Path(
+    os.environ.get(
+        "ROUGHSENSE_BOREALTC", Path(__file__).resolve().parents[2] / "shared" / "data" / "borealtc"
+    )
+)
 
 
 def write_imu(path, n=400, fs=200.0, t0=0.0, seed=0, **cols):
     rng = np.random.default_rng(seed)
-    df = pd.DataFrame({"time": t0 + np.arange(n) / fs, "ax": rng.normal(0, 0.1, n), "ay": rng.normal(0, 0.1, n),
-                       "az": 9.81 + rng.normal(0, 0.1, n)})
+    df = pd.DataFrame(
+        {
+            "time": t0 + np.arange(n) / fs,
+            "ax": rng.normal(0, 0.1, n),
+            "ay": rng.normal(0, 0.1, n),
+            "az": 9.81 + rng.normal(0, 0.1, n),
+        }
+    )
     for k, v in cols.items():
         df[k] = v
     df.to_csv(path, index=False)
@@ -49,7 +59,9 @@ def test_clean_file_reads_exactly_with_no_warning(tmp_path):
 
 def test_columns_and_units_g_and_ms(tmp_path):
     n = 300
-    pd.DataFrame({"stamp_ms": np.arange(n) * 5.0, "X": 0.0, "Y": 0.0, "Z": 1.0}).to_csv(tmp_path / "g.csv", index=False)
+    pd.DataFrame({"stamp_ms": np.arange(n) * 5.0, "X": 0.0, "Y": 0.0, "Z": 1.0}).to_csv(
+        tmp_path / "g.csv", index=False
+    )
     csv = ImuCsvConfig(time_column="stamp_ms", time_unit="ms", accel_columns=["X", "Y", "Z"], accel_unit="g")
     log, _ = read_quiet(tmp_path / "g.csv", csv)
     np.testing.assert_allclose(log.acc[:, 2], 9.80665)
@@ -74,7 +86,9 @@ def test_nanosecond_epoch_stamps(tmp_path):
 
 def test_wrong_rate_is_rejected_naming_both_rates(tmp_path):
     write_imu(tmp_path / "imu100.csv", fs=100.0)
-    with pytest.raises(ImuDataError, match=r"measured sample rate 100 Hz differs from imu.sample_rate = 200 Hz"):
+    with pytest.raises(
+        ImuDataError, match=r"measured sample rate 100 Hz differs from imu.sample_rate = 200 Hz"
+    ):
         read_imu_csv(tmp_path / "imu100.csv")
     log = read_imu_csv(tmp_path / "imu100.csv", imu_cfg=ImuConfig(sample_rate=100.0))
     assert log.report.rate_hz == pytest.approx(100.0)
@@ -105,7 +119,9 @@ def test_large_jump_back_is_an_error(tmp_path):
 
 def test_duplicated_stamps_keep_the_first(tmp_path):
     df = write_imu(tmp_path / "imu.csv")
-    dup = pd.concat([df.iloc[:50], df.iloc[49:50], df.iloc[50:120], df.iloc[119:120].assign(ax=5.0), df.iloc[120:]])
+    dup = pd.concat(
+        [df.iloc[:50], df.iloc[49:50], df.iloc[50:120], df.iloc[119:120].assign(ax=5.0), df.iloc[120:]]
+    )
     dup.to_csv(tmp_path / "dup.csv", index=False)
     log, warns = read_quiet(tmp_path / "dup.csv")
     assert (log.report.n_duplicates, log.report.n_duplicates_differing) == (2, 1)
@@ -151,8 +167,11 @@ def test_missing_file_column_and_empty_file(tmp_path):
     with pytest.raises(InputFileError, match="no data rows"):
         read_imu_csv(tmp_path / "header.csv")
     write_imu(tmp_path / "imu.csv")
-    with pytest.raises(ImuDataError, match=r"column 'acc_z' not found \(set imu_csv.accel_columns; the file has "
-                                           r"columns 'time', 'ax', 'ay', 'az'\)"):
+    with pytest.raises(
+        ImuDataError,
+        match=r"column 'acc_z' not found \(set imu_csv.accel_columns; the file has "
+        r"columns 'time', 'ax', 'ay', 'az'\)",
+    ):
         read_imu_csv(tmp_path / "imu.csv", ImuCsvConfig(accel_columns=["ax", "ay", "acc_z"]))
     with pytest.raises(ImuDataError, match="column 'stamp' not found"):
         read_imu_csv(tmp_path / "imu.csv", ImuCsvConfig(time_column="stamp"))
@@ -160,15 +179,16 @@ def test_missing_file_column_and_empty_file(tmp_path):
 
 def test_speed_csv_mean_of_absolute_wheels_interpolated(tmp_path):
     write_imu(tmp_path / "imu.csv", n=200)  # 0 .. 0.995 s
-    pd.DataFrame({"time": [0.0, 0.5, 1.0], "velL": [-0.2, 0.4, 0.4], "velR": [0.2, 0.2, -0.6]}) \
-        .to_csv(tmp_path / "pro.csv", index=False)
+    pd.DataFrame({"time": [0.0, 0.5, 1.0], "velL": [-0.2, 0.4, 0.4], "velR": [0.2, 0.2, -0.6]}).to_csv(
+        tmp_path / "pro.csv", index=False
+    )
     cfg = Config().replace(imu_csv={"speed_columns": ["velL", "velR"]})
     sl = read_speed_csv(tmp_path / "pro.csv", cfg.imu_csv)
     np.testing.assert_allclose(sl.v, [0.2, 0.3, 0.5])
     run = load_imu_run(tmp_path / "imu.csv", tmp_path / "pro.csv", cfg)
     assert run.speed[0] == pytest.approx(0.2)
-    assert run.speed[50] == pytest.approx(0.25)     # t = 0.25 s: halfway between 0.2 and 0.3
-    assert run.speed[150] == pytest.approx(0.4)     # t = 0.75 s
+    assert run.speed[50] == pytest.approx(0.25)  # t = 0.25 s: halfway between 0.2 and 0.3
+    assert run.speed[150] == pytest.approx(0.4)  # t = 0.75 s
     with pytest.raises(ImuDataError, match="column 'v' not found"):
         read_speed_csv(tmp_path / "pro.csv")
     pd.DataFrame({"time": [50.0, 60.0], "v": [0.1, 0.1]}).to_csv(tmp_path / "far.csv", index=False)
@@ -191,7 +211,7 @@ def test_borealtc_runs_read_cleanly_with_the_documented_options():
             warnings.simplefilter("error", ImuDataWarning)  # BorealTC logs are clean: no repair needed
             run = load_imu_run(f, f.with_name(f.name.replace("imu_", "pro_")), cfg)
         assert run.imu.report.rate_hz == pytest.approx(100.0, rel=1e-6)
-        assert np.median(run.acc[:, 2]) == pytest.approx(9.8, abs=0.3)   # gravity on +z
+        assert np.median(run.acc[:, 2]) == pytest.approx(9.8, abs=0.3)  # gravity on +z
         assert np.all(np.isfinite(run.speed)) and np.all(run.speed >= 0) and run.speed.max() < 1.0
         raw = pd.read_csv(f.with_name(f.name.replace("imu_", "pro_")))
         i = len(run.t) // 2

@@ -24,9 +24,15 @@ def kernel_specs(tmp_path_factory):
     spec.mkdir(parents=True)
     import json
 
-    (spec / "kernel.json").write_text(json.dumps({
-        "argv": [sys.executable, "-m", "ipykernel_launcher", "-f", "{connection_file}"],
-        "display_name": "roughsense-test", "language": "python"}))
+    (spec / "kernel.json").write_text(
+        json.dumps(
+            {
+                "argv": [sys.executable, "-m", "ipykernel_launcher", "-f", "{connection_file}"],
+                "display_name": "roughsense-test",
+                "language": "python",
+            }
+        )
+    )
     return KernelSpecManager(kernel_dirs=[str(d / "kernels")])
 
 
@@ -37,16 +43,28 @@ def test_notebook_runs(path, kernel_specs, tmp_path, monkeypatch):
     monkeypatch.setenv("ROUGHSENSE_NB_OUT", str(tmp_path))
     nb = nbformat.read(path, as_version=4)
     km = KernelManager(kernel_name="roughsense-test", kernel_spec_manager=kernel_specs)
-    client = nbclient.NotebookClient(nb, timeout=300, km=km, resources={"metadata": {"path": str(path.parent)}})
-    client.execute()   # raises CellExecutionError on the first failing cell
-    images = sum("image/png" in o.get("data", {}) for c in nb.cells if c.cell_type == "code"
-                 for o in c.get("outputs", []))
-    errors = [o for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", []) if o.get("output_type") == "error"]
+    client = nbclient.NotebookClient(
+        nb, timeout=300, km=km, resources={"metadata": {"path": str(path.parent)}}
+    )
+    client.execute()  # raises CellExecutionError on the first failing cell
+    images = sum(
+        "image/png" in o.get("data", {})
+        for c in nb.cells
+        if c.cell_type == "code"
+        for o in c.get("outputs", [])
+    )
+    errors = [
+        o
+        for c in nb.cells
+        if c.cell_type == "code"
+        for o in c.get("outputs", [])
+        if o.get("output_type") == "error"
+    ]
     assert not errors
     if path.stem.startswith("02"):
         borealtc = Path(__file__).resolve().parents[2] / "shared" / "data" / "borealtc"
         if not borealtc.is_dir():
-            return   # the notebook says the dataset is absent and skips
-        assert images >= 3   # one run's scores, the histograms, the spectra
+            return  # the notebook says the dataset is absent and skips
+        assert images >= 3  # one run's scores, the histograms, the spectra
     else:
-        assert images >= 4   # 2D maps and offscreen 3D renders
+        assert images >= 4  # 2D maps and offscreen 3D renders

@@ -24,8 +24,10 @@ def records():
 @pytest.fixture(scope="module")
 def bags(records, tmp_path_factory):
     d = tmp_path_factory.mktemp("bags")
-    return {fmt: write_bag(d / name, records, CFG.bag, fmt=fmt)
-            for fmt, name in (("ros2", "run_sqlite"), ("ros2-mcap", "run.mcap"), ("ros1", "run.bag"))}
+    return {
+        fmt: write_bag(d / name, records, CFG.bag, fmt=fmt)
+        for fmt, name in (("ros2", "run_sqlite"), ("ros2-mcap", "run.mcap"), ("ros1", "run.bag"))
+    }
 
 
 def test_three_formats_same_maps(bags, tmp_path):
@@ -39,8 +41,9 @@ def test_three_formats_same_maps(bags, tmp_path):
     for fmt, cm in maps.items():
         assert cm.geometry == ref.geometry
         for layer in ("v_pc", "v_imu", "v_corrected", "observed"):
-            np.testing.assert_allclose(cm[layer], ref[layer], rtol=1e-5, atol=1e-6, equal_nan=True,
-                                       err_msg=f"{fmt} {layer}")
+            np.testing.assert_allclose(
+                cm[layer], ref[layer], rtol=1e-5, atol=1e-6, equal_nan=True, err_msg=f"{fmt} {layer}"
+            )
 
 
 def test_bag_equals_in_memory_records(records, bags):
@@ -55,8 +58,19 @@ def test_bag_equals_in_memory_records(records, bags):
 def test_outputs_written(bags, tmp_path):
     out = tmp_path / "o"
     run_bag(bags["ros2"], CFG, outdir=out)
-    for name in ("costmap.npz", "maps.png", "rls.png", "costmap_v_corrected.ply", "cells.csv", "updates.csv",
-                 "predictions.csv", "trajectory.csv", "timing.csv", "config.yaml", "summary.json"):
+    for name in (
+        "costmap.npz",
+        "maps.png",
+        "rls.png",
+        "costmap_v_corrected.ply",
+        "cells.csv",
+        "updates.csv",
+        "predictions.csv",
+        "trajectory.csv",
+        "timing.csv",
+        "config.yaml",
+        "summary.json",
+    ):
         assert (out / name).is_file(), name
     s = json.loads((out / "summary.json").read_text())
     assert s["partial"] is False and s["updates"] == 16 and s["cells_observed"] >= 14
@@ -75,8 +89,10 @@ def test_damaged_bag_processed_with_problems_reported(records, tmp_path):
     out.insert(out.index(imu[100]) + 1, bad)  # a corrupt message
     # out-of-order stamps: swap the header stamps of two IMU messages
     a, b = imu[300], imu[301]
-    out[out.index(a)], out[out.index(b)] = b.__class__(a.topic, a.msgtype, a.t_ns, b.msg), a.__class__(
-        b.topic, b.msgtype, b.t_ns, a.msg)
+    out[out.index(a)], out[out.index(b)] = (
+        b.__class__(a.topic, a.msgtype, a.t_ns, b.msg),
+        a.__class__(b.topic, b.msgtype, b.t_ns, a.msg),
+    )
     p = write_messages(tmp_path / "damaged", out, "ros2")
     res = run_bag(p, CFG, outdir=tmp_path / "o")
     assert not res.partial and len(res.updates) >= 10

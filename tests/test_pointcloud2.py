@@ -21,28 +21,44 @@ PF = TS.types["sensor_msgs/msg/PointField"]
 PC2 = TS.types["sensor_msgs/msg/PointCloud2"]
 
 # code, struct char, size, sample values (representable exactly)
-TYPES = {1: ("b", 1, [-7, 5, 127]), 2: ("B", 1, [3, 200, 255]), 3: ("h", 2, [-300, 12, 32767]),
-         4: ("H", 2, [1, 40000, 65535]), 5: ("i", 4, [-70000, 3, 2**31 - 1]), 6: ("I", 4, [0, 3_000_000_000, 9]),
-         7: ("f", 4, [1.5, -2.25, 1e-3]), 8: ("d", 8, [math.pi, -1e10, 0.1])}
+TYPES = {
+    1: ("b", 1, [-7, 5, 127]),
+    2: ("B", 1, [3, 200, 255]),
+    3: ("h", 2, [-300, 12, 32767]),
+    4: ("H", 2, [1, 40000, 65535]),
+    5: ("i", 4, [-70000, 3, 2**31 - 1]),
+    6: ("I", 4, [0, 3_000_000_000, 9]),
+    7: ("f", 4, [1.5, -2.25, 1e-3]),
+    8: ("d", 8, [math.pi, -1e10, 0.1]),
+}
 
 
-def _msg(fields, rows, point_step, big=False, height=1, row_pad=0, dense=True, frame="lidar", t_ns=5_000_000_123):
+def _msg(
+    fields, rows, point_step, big=False, height=1, row_pad=0, dense=True, frame="lidar", t_ns=5_000_000_123
+):
     """fields: [(name, offset, code)]; rows: list of points, each a list of values in field order."""
     endian = ">" if big else "<"
     width = len(rows) // height
     data = bytearray()
     for r in range(height):
-        for p in rows[r * width:(r + 1) * width]:
+        for p in rows[r * width : (r + 1) * width]:
             pt = bytearray(b"\xee" * point_step)  # padding bytes are garbage on purpose
             for (_, off, code), val in zip(fields, p):
                 ch, size, _ = TYPES[code]
-                pt[off:off + size] = struct.pack(endian + ch, val)
+                pt[off : off + size] = struct.pack(endian + ch, val)
             data += pt
         data += b"\xab" * row_pad
-    return PC2(header=make_header(TS, t_ns, frame), height=height, width=width,
-               fields=[PF(name=n, offset=o, datatype=c, count=1) for n, o, c in fields],
-               is_bigendian=big, point_step=point_step, row_step=width * point_step + row_pad,
-               data=np.frombuffer(bytes(data), dtype=np.uint8), is_dense=dense)
+    return PC2(
+        header=make_header(TS, t_ns, frame),
+        height=height,
+        width=width,
+        fields=[PF(name=n, offset=o, datatype=c, count=1) for n, o, c in fields],
+        is_bigendian=big,
+        point_step=point_step,
+        row_step=width * point_step + row_pad,
+        data=np.frombuffer(bytes(data), dtype=np.uint8),
+        is_dense=dense,
+    )
 
 
 @pytest.mark.parametrize("code", sorted(TYPES))
@@ -67,8 +83,14 @@ def test_every_datatype_both_endians(code, big):
 def test_organised_cloud_with_row_padding_and_nan_points():
     nan = float("nan")
     fields = [("x", 0, 7), ("y", 4, 7), ("z", 8, 7), ("intensity", 16, 4)]
-    rows = [[1.0, 2.0, 3.0, 10], [nan, nan, nan, 0], [4.0, 5.0, 6.0, 20],
-            [7.0, nan, 9.0, 0], [10.0, 11.0, 12.0, 30], [13.0, 14.0, 15.0, 40]]
+    rows = [
+        [1.0, 2.0, 3.0, 10],
+        [nan, nan, nan, 0],
+        [4.0, 5.0, 6.0, 20],
+        [7.0, nan, 9.0, 0],
+        [10.0, 11.0, 12.0, 30],
+        [13.0, 14.0, 15.0, 40],
+    ]
     msg = _msg(fields, rows, 20, height=2, row_pad=6, dense=False)
     assert (msg.height, msg.width, msg.row_step) == (2, 3, 66)
     cloud = decode_pointcloud2(msg, extra=("intensity",))
@@ -118,9 +140,19 @@ def test_encode_decode_roundtrip_through_serialisation(ros, big):
     rng = np.random.default_rng(4)
     xyz = rng.normal(0, 10, (50, 3))
     inten = rng.integers(0, 65535, 50)
-    msg = encode_pointcloud2(ts, xyz, t_ns=12_345_678_901, frame_id="map", fields={"intensity": inten},
-                             dtypes={"intensity": "uint16"}, xyz_dtype="float64", big_endian=big, padding=3,
-                             height=5, row_padding=4)
+    msg = encode_pointcloud2(
+        ts,
+        xyz,
+        t_ns=12_345_678_901,
+        frame_id="map",
+        fields={"intensity": inten},
+        dtypes={"intensity": "uint16"},
+        xyz_dtype="float64",
+        big_endian=big,
+        padding=3,
+        height=5,
+        row_padding=4,
+    )
     typ = "sensor_msgs/msg/PointCloud2"
     raw = ts.serialize_ros1(msg, typ) if ros == 1 else ts.serialize_cdr(msg, typ)
     back = ts.deserialize_ros1(raw, typ) if ros == 1 else ts.deserialize_cdr(raw, typ)

@@ -129,7 +129,10 @@ def test_nsel_count_by_z_bounds_matches_a_scan():
         kx, ky = cell_keys(c.points[:, 0], c.points[:, 1], 0.25)
         lin = (ky - c.geometry.index0[1]) * c.geometry.nx + (kx - c.geometry.index0[0])
         expect = np.bincount(lin[c.points[:, 2] <= lim], minlength=c.geometry.size)
-        got = [K._nsel(c.points, c.starts[i], c.starts[i + 1], zlo[i], zhi[i], lim) for i in range(c.geometry.size)]
+        got = [
+            K._nsel(c.points, c.starts[i], c.starts[i + 1], zlo[i], zhi[i], lim)
+            for i in range(c.geometry.size)
+        ]
         np.testing.assert_array_equal(got, expect)
     assert (sig[np.diff(c.starts) == 0] == 0).all() and (sig[np.diff(c.starts) > 0] != 0).all()
 

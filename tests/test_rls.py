@@ -28,7 +28,9 @@ def test_one_update_matches_hand_computation():
     assert step.residual == pytest.approx(-0.2, abs=1e-15)
     assert rls.alpha == pytest.approx(0.9258984809188588, rel=1e-13)
     assert rls.beta == pytest.approx(-0.14820303816228234, rel=1e-13)
-    expected_P = np.array([[8.188404043187408, -3.7236944261879983], [-3.7236944261879983, 2.602862403905411]])
+    expected_P = np.array(
+        [[8.188404043187408, -3.7236944261879983], [-3.7236944261879983, 2.602862403905411]]
+    )
     np.testing.assert_allclose(rls.P, expected_P, rtol=1e-13)
     np.testing.assert_allclose(step.P, expected_P, rtol=1e-13)
     assert (step.alpha, step.beta) == (rls.alpha, rls.beta)
@@ -85,7 +87,9 @@ def test_step_change_followed_within_the_memory_of_forgetting():
     a0 = rls.alpha
     assert a0 == pytest.approx(0.4, abs=0.01)
     v = rng.uniform(0.0, 1.0, 2000)
-    alphas = np.array([rls.update(a, b).alpha for a, b in zip(v, 0.8 * v + 0.1 + rng.normal(0.0, 0.02, v.size))])
+    alphas = np.array(
+        [rls.update(a, b).alpha for a, b in zip(v, 0.8 * v + 0.1 + rng.normal(0.0, 0.02, v.size))]
+    )
     frac = (alphas - a0) / (0.8 - a0)
     n90_theory = math.log(0.1) / math.log(lam)
     assert n90_theory == pytest.approx(459.36, abs=0.01)
@@ -93,7 +97,7 @@ def test_step_change_followed_within_the_memory_of_forgetting():
     assert 0.7 * n90_theory <= n90 <= 1.4 * n90_theory, n90
     # the whole trajectory follows 1 - lambda^n
     n = np.arange(1, v.size + 1)
-    assert np.mean(np.abs(frac - (1 - lam ** n))) < 0.03
+    assert np.mean(np.abs(frac - (1 - lam**n))) < 0.03
     assert rls.alpha == pytest.approx(0.8, abs=0.02)
     assert rls.n_gated == 0
 
@@ -128,9 +132,11 @@ def test_persistent_change_larger_than_gate_is_followed():
     # the response jumps by +0.7: every residual exceeds the 0.5 gate
     v = rng.uniform(0.0, 1.0, 300)
     steps = [rls.update(a, b) for a, b in zip(v, 0.6 * v + 0.8 + rng.normal(0.0, 0.02, v.size))]
-    assert [s.reason for s in steps[:cfg.gate_patience]] == ["gated"] * (cfg.gate_patience - 1) + ["gate_released"]
+    assert [s.reason for s in steps[: cfg.gate_patience]] == ["gated"] * (cfg.gate_patience - 1) + [
+        "gate_released"
+    ]
     assert "P_reset_gate" in steps[cfg.gate_patience - 1].events
-    assert all(s.accepted for s in steps[cfg.gate_patience:])
+    assert all(s.accepted for s in steps[cfg.gate_patience :])
     assert rls.alpha == pytest.approx(0.6, abs=0.03)
     assert rls.beta == pytest.approx(0.8, abs=0.02)
 
@@ -162,8 +168,12 @@ def test_P_stays_spd_over_1e5_ill_conditioned_updates(p_max):
         for e in s.events:
             events[e] = events.get(e, 0) + 1
         P = s.P
-        if not (P[0, 1] == P[1, 0] and P[0, 0] > 0 and P[0, 0] * P[1, 1] - P[0, 1] ** 2 > 0
-                and P[0, 0] + P[1, 1] <= p_max):
+        if not (
+            P[0, 1] == P[1, 0]
+            and P[0, 0] > 0
+            and P[0, 0] * P[1, 1] - P[0, 1] ** 2 > 0
+            and P[0, 0] + P[1, 1] <= p_max
+        ):
             bad += 1
     assert bad == 0
     assert _spd(rls.P)

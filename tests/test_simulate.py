@@ -35,8 +35,16 @@ def plane_terrain(a=0.0, b=0.0, size=(12.0, 8.0), spacing=0.05, gain=1.0, height
     X, Y = np.meshgrid(xs, ys)
     h = a * X + b * Y if heights is None else heights
     p = np.column_stack([np.linspace(0, size[0] - 4, 200), np.zeros(200)]) if path is None else path
-    return Terrain("plane", h, (xs[0], ys[0]), spacing, np.full(h.shape, float(gain)), np.zeros(h.shape, np.int16),
-                   ("plane",), p)
+    return Terrain(
+        "plane",
+        h,
+        (xs[0], ys[0]),
+        spacing,
+        np.full(h.shape, float(gain)),
+        np.zeros(h.shape, np.int16),
+        ("plane",),
+        p,
+    )
 
 
 def line_amplitude(acc: np.ndarray, f0: float, fs: float = FS) -> float:
@@ -48,13 +56,15 @@ def line_amplitude(acc: np.ndarray, f0: float, fs: float = FS) -> float:
     f = np.fft.rfftfreq(len(x), 1 / fs)
     band = (f > f0 - 1.0) & (f < f0 + 1.0)
     power = (np.abs(X[band]) ** 2).sum()
-    return float(2 * np.sqrt(power / (len(x) * (w ** 2).sum())))
+    return float(2 * np.sqrt(power / (len(x) * (w**2).sum())))
 
 
 # --------------------------------------------------------------------------------------------
 @pytest.fixture(scope="module")
 def small_run():
-    return simulate_run("lunalab", speed=0.5, seed=3, duration=12.0, lidar_rays=3000, progress=False, path_length=6.0)
+    return simulate_run(
+        "lunalab", speed=0.5, seed=3, duration=12.0, lidar_rays=3000, progress=False, path_length=6.0
+    )
 
 
 @pytest.fixture(scope="module")
@@ -68,7 +78,9 @@ def lunalab_imu(lunalab):
 
 
 def test_same_seed_identical_different_seed_differs(small_run):
-    again = simulate_run("lunalab", speed=0.5, seed=3, duration=12.0, lidar_rays=3000, progress=False, path_length=6.0)
+    again = simulate_run(
+        "lunalab", speed=0.5, seed=3, duration=12.0, lidar_rays=3000, progress=False, path_length=6.0
+    )
     assert np.array_equal(small_run.imu.t, again.imu.t)
     assert np.array_equal(small_run.imu.acc, again.imu.acc)
     assert small_run.poses == again.poses and small_run.speeds == again.speeds
@@ -76,7 +88,9 @@ def test_same_seed_identical_different_seed_differs(small_run):
     for c1, c2 in zip(small_run.clouds, again.clouds):
         assert c1.t == c2.t and np.array_equal(c1.points, c2.points)
     assert np.array_equal(small_run.terrain.heights, again.terrain.heights)
-    other = simulate_run("lunalab", speed=0.5, seed=4, duration=12.0, lidar_rays=3000, progress=False, path_length=6.0)
+    other = simulate_run(
+        "lunalab", speed=0.5, seed=4, duration=12.0, lidar_rays=3000, progress=False, path_length=6.0
+    )
     assert not np.array_equal(other.terrain.heights, small_run.terrain.heights)
     n = min(len(other.imu), len(small_run.imu))
     assert not np.allclose(other.imu.acc[:n], small_run.imu.acc[:n])
@@ -89,8 +103,8 @@ def test_true_roughness_matches_per_cell_least_squares(lunalab):
     ok = np.argwhere(np.isfinite(tr.roughness))
     for r, c in ok[rng.choice(len(ok), 15, replace=False)]:
         kx, ky = c + tr.index0[0], r + tr.index0[1]
-        mx = (np.floor(xs / 0.25 + 1e-9) == kx)
-        my = (np.floor(ys / 0.25 + 1e-9) == ky)
+        mx = np.floor(xs / 0.25 + 1e-9) == kx
+        my = np.floor(ys / 0.25 + 1e-9) == ky
         X, Y = np.meshgrid(xs[mx], ys[my])
         Z = lunalab.heights[np.ix_(my, mx)]
         A = np.column_stack([X.ravel(), Y.ravel(), np.ones(X.size)])
@@ -108,24 +122,35 @@ def test_true_roughness_of_a_tilted_plane_with_a_sinusoid_is_known():
     ys = np.arange(0, 2 + 1e-9, sp)
     X, Y = np.meshgrid(xs, ys)
     h = 0.1 * X + 0.05 * Y + A * np.sin(2 * np.pi * X / 0.25)
-    t = Terrain("sine", h, (0.0, 0.0), sp, np.ones(h.shape), np.zeros(h.shape, np.int16), ("s",),
-                np.array([[0.0, 1.0], [3.0, 1.0]]))
+    t = Terrain(
+        "sine",
+        h,
+        (0.0, 0.0),
+        sp,
+        np.ones(h.shape),
+        np.zeros(h.shape, np.int16),
+        ("s",),
+        np.array([[0.0, 1.0], [3.0, 1.0]]),
+    )
     tr = t.true_roughness(0.25)
     u = sp * np.arange(20)  # the 20 samples of one cell along x
     s = A * np.sin(2 * np.pi * u / 0.25)
     Au = np.column_stack([u, np.ones_like(u)])
     res = s - Au @ np.linalg.lstsq(Au, s, rcond=None)[0]
-    expected = np.sqrt(np.mean(res ** 2))
+    expected = np.sqrt(np.mean(res**2))
     inner = tr.roughness[1:-1, 1:-1]
     assert np.nanmax(np.abs(inner - expected)) < 1e-9
-    assert expected == pytest.approx(A * math.sqrt(0.5 - 3 / math.pi ** 2), rel=0.02)
+    assert expected == pytest.approx(A * math.sqrt(0.5 - 3 / math.pi**2), rel=0.02)
 
 
-@pytest.mark.parametrize("kind,order", [
-    ("lunalab", ["smooth regolith", "sparse rocks", "rock field"]),
-    ("lakeshore", ["rippled sand", "pebbles", "cobbles", "dense cobbles"]),
-    ("mine", ["compacted track", "broken rock", "rubble"]),
-])
+@pytest.mark.parametrize(
+    "kind,order",
+    [
+        ("lunalab", ["smooth regolith", "sparse rocks", "rock field"]),
+        ("lakeshore", ["rippled sand", "pebbles", "cobbles", "dense cobbles"]),
+        ("mine", ["compacted track", "broken rock", "rubble"]),
+    ],
+)
 def test_true_roughness_ranks_the_designed_regions(kind, order, lunalab):
     t = lunalab if kind == "lunalab" else make_terrain(kind, seed=0)
     tr = t.true_roughness(0.25)
@@ -204,7 +229,12 @@ def test_map_cloud_lies_on_the_terrain(small_run):
     cloud = small_run.clouds[-1].points
     terr = small_run.terrain
     x0, x1, y0, y1 = terr.extent
-    inside = (cloud[:, 0] > x0 + 0.1) & (cloud[:, 0] < x1 - 0.1) & (cloud[:, 1] > y0 + 0.1) & (cloud[:, 1] < y1 - 0.1)
+    inside = (
+        (cloud[:, 0] > x0 + 0.1)
+        & (cloud[:, 0] < x1 - 0.1)
+        & (cloud[:, 1] > y0 + 0.1)
+        & (cloud[:, 1] < y1 - 0.1)
+    )
     dz = cloud[inside, 2] - terr.height_at(cloud[inside, 0], cloud[inside, 1])
     # range noise 2 cm at grazing incidence, voxel averaging, a drifting pose of a few mm: mm-level on the ground
     assert np.median(np.abs(dz)) < 0.006
@@ -236,7 +266,10 @@ def test_voxel_map_equals_batch_centroids():
     vm.add(pts[3000:])
     k = np.floor(pts / 0.05).astype(np.int64)
     uk, inv = np.unique(k, axis=0, return_inverse=True)
-    cent = np.column_stack([np.bincount(inv.ravel(), pts[:, j]) for j in range(3)]) / np.bincount(inv.ravel())[:, None]
+    cent = (
+        np.column_stack([np.bincount(inv.ravel(), pts[:, j]) for j in range(3)])
+        / np.bincount(inv.ravel())[:, None]
+    )
     got = vm.points()
     order = np.lexsort(np.floor(got / 0.05).astype(np.int64).T[::-1])
     assert len(got) == len(uk)
@@ -315,7 +348,9 @@ def test_vibration_is_stronger_over_rough_regions(lunalab, lunalab_imu):
     none = comp.index("none")
 
     def region(name):
-        return lambda x, y: (lunalab.label_at(x, y) == names.index(name)) & (lunalab.compliance_at(x, y) == none)
+        return lambda x, y: (
+            (lunalab.label_at(x, y) == names.index(name)) & (lunalab.compliance_at(x, y) == none)
+        )
 
     smooth = _acc_std_where(lunalab_imu, region("smooth regolith"))
     rocks = _acc_std_where(lunalab_imu, region("rock field"))
@@ -344,8 +379,18 @@ def test_same_heights_lower_gain_lower_vibration():
     base = plane_terrain(spacing=0.02)
     h = np.zeros(base.shape)
     n = 900
-    stamp_rocks(h, base.origin, base.spacing, rng.uniform(-2, 10, n), rng.uniform(-1, 1, n), rng.uniform(0.02, 0.08, n),
-                rng.uniform(0.01, 0.05, n), np.ones(n), np.zeros(n), np.full(n, 0.6))
+    stamp_rocks(
+        h,
+        base.origin,
+        base.spacing,
+        rng.uniform(-2, 10, n),
+        rng.uniform(-1, 1, n),
+        rng.uniform(0.02, 0.08, n),
+        rng.uniform(0.01, 0.05, n),
+        np.ones(n),
+        np.zeros(n),
+        np.full(n, 0.6),
+    )
     out = []
     for g in (1.0, 0.5):
         t = plane_terrain(spacing=0.02, heights=h, gain=g)

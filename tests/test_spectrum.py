@@ -24,8 +24,15 @@ def recordings(seed, motor_hz=27.5, extra_hz=12.0, dur=30.0):
     # stationary: motor line + sensor noise; moving: the same line, terrain broadband, and a line
     # only present while driving (e.g. a periodic terrain feature)
     _, stat = demo_imu(dur, motor_hz=motor_hz, motor_amp=0.5, seed=seed)
-    _, mov = demo_imu(dur, motor_hz=motor_hz, motor_amp=0.5, terrain_amp=1.0, extra_hz=extra_hz, extra_amp=1.5,
-                      seed=1000 + seed)
+    _, mov = demo_imu(
+        dur,
+        motor_hz=motor_hz,
+        motor_amp=0.5,
+        terrain_amp=1.0,
+        extra_hz=extra_hz,
+        extra_amp=1.5,
+        seed=1000 + seed,
+    )
     return stat, mov
 
 
@@ -106,7 +113,7 @@ def test_prominence_is_local():
     fs = 200.0
     f = np.arange(0, 100.5, 0.5)
     psd = 10 ** (-(f / 10.0))  # 1 dB per Hz falling floor
-    psd[f == 40.0] *= 10 ** 1.5  # +15 dB line
+    psd[f == 40.0] *= 10**1.5  # +15 dB line
     from roughsense.core.spectrum import Spectrum
 
     peaks = find_spectral_peaks(Spectrum(f, psd, fs, 10, 10.0), prominence_db=10.0)

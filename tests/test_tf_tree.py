@@ -23,16 +23,27 @@ def _matrix(tr):
 def test_lookup_through_a_common_ancestor_matches_matrices():
     rng = np.random.default_rng(0)
     # world -> map ; world -> odom -> base_link -> base_footprint
-    edges = {("world", "map"): _random_transform(rng), ("world", "odom"): _random_transform(rng),
-             ("odom", "base_link"): _random_transform(rng), ("base_link", "base_footprint"): _random_transform(rng)}
+    edges = {
+        ("world", "map"): _random_transform(rng),
+        ("world", "odom"): _random_transform(rng),
+        ("odom", "base_link"): _random_transform(rng),
+        ("base_link", "base_footprint"): _random_transform(rng),
+    }
     tree = TfTree()
     for (parent, child), tr in edges.items():
         assert tree.set(parent, child, tr, t_ns=0)
     M = {k: _matrix(v) for k, v in edges.items()}
-    expect = np.linalg.inv(M["world", "map"]) @ M["world", "odom"] @ M["odom", "base_link"] @ M["base_link", "base_footprint"]
+    expect = (
+        np.linalg.inv(M["world", "map"])
+        @ M["world", "odom"]
+        @ M["odom", "base_link"]
+        @ M["base_link", "base_footprint"]
+    )
     got = tree.lookup("map", "base_footprint")
     np.testing.assert_allclose(_matrix(got), expect, atol=1e-12)
-    np.testing.assert_allclose(_matrix(tree.lookup("base_footprint", "map")), np.linalg.inv(expect), atol=1e-12)
+    np.testing.assert_allclose(
+        _matrix(tree.lookup("base_footprint", "map")), np.linalg.inv(expect), atol=1e-12
+    )
     assert tree.path("map", "base_footprint") == (["base_footprint", "base_link", "odom"], ["map"])
     pts = rng.normal(size=(5, 3))
     np.testing.assert_allclose(apply(got, pts), (expect[:3, :3] @ pts.T).T + expect[:3, 3], atol=1e-12)
@@ -48,8 +59,8 @@ def test_compose_inverse_and_rejections():
     tree = TfTree()
     assert tree.set("map", "odom", IDENTITY, 0)
     assert tree.set("odom", "base", IDENTITY, 0)
-    assert not tree.set("base", "map", IDENTITY, 0)              # would close a cycle
-    assert not tree.set("map", "x", (0, 0, 0, 0, 0, 0, 0), 0)     # zero quaternion
+    assert not tree.set("base", "map", IDENTITY, 0)  # would close a cycle
+    assert not tree.set("map", "x", (0, 0, 0, 0, 0, 0, 0), 0)  # zero quaternion
     assert not tree.set("map", "y", (float("nan"), 0, 0, 0, 0, 0, 1), 0)
     # a non-unit quaternion is normalised
     assert tree.set("map", "z", (0, 0, 0, 0, 0, 0, 2.0), 0) and tree.edges["z"].transform[6] == 1.0

@@ -26,7 +26,11 @@ from roughsense.core.vibration import (
 from roughsense.errors import FilterDesignError, ImuDataError
 
 REPO = Path(__file__).resolve().parents[1]
-BOREALTC = Path(os.environ.get("ROUGHSENSE_BOREALTC", Path(__file__).resolve().parents[2] / "shared" / "data" / "borealtc"))
+BOREALTC = Path(
+    os.environ.get(
+        "ROUGHSENSE_BOREALTC", Path(__file__).resolve().parents[2] / "shared" / "data" / "borealtc"
+    )
+)
 
 
 def tone(freq, fs=200.0, dur=10.0, amp=1.0):
@@ -100,7 +104,7 @@ def test_window_std_equals_numpy_population_std_on_a_hand_made_signal():
     assert s.v_imu_raw[3] == pytest.approx(np.sqrt(1.25), abs=1e-12)  # std(1,2,3,4), ddof=0, by hand
     assert s.v_imu_raw[7] == pytest.approx(0.0, abs=1e-12)
     for i in range(3, x.size):
-        assert s.v_imu_raw[i] == pytest.approx(np.std(x[i - 3:i + 1]), abs=1e-12)
+        assert s.v_imu_raw[i] == pytest.approx(np.std(x[i - 3 : i + 1]), abs=1e-12)
     np.testing.assert_allclose(s.v_imu_raw, window_std(x, 4), atol=1e-12, equal_nan=True)
     # normalisation and clipping: imu_max = 2 -> std(1,2,3,4)/2 ; std(4,10,10,10)=2.598 -> clipped to 1
     s2 = score_imu(t, acc, 1.0, ImuConfig(notch_bands=[], window=4, imu_max=2.0))
@@ -114,18 +118,18 @@ def test_speed_normalisation_uses_eps_below_it_and_the_magnitude():
     speed = np.where(np.arange(t.size) % 3 == 0, 0.0, np.where(np.arange(t.size) % 3 == 1, 0.01, -0.4))
     s = score_imu(t, acc, speed, cfg)
     nf = s.norm_filtered
-    np.testing.assert_allclose(s.norm_speed[0::3], nf[0::3] / 0.05, rtol=1e-14)   # v = 0 -> eps
-    np.testing.assert_allclose(s.norm_speed[1::3], nf[1::3] / 0.05, rtol=1e-14)   # v < eps -> eps
-    np.testing.assert_allclose(s.norm_speed[2::3], nf[2::3] / 0.4, rtol=1e-14)    # reversing: |v|
+    np.testing.assert_allclose(s.norm_speed[0::3], nf[0::3] / 0.05, rtol=1e-14)  # v = 0 -> eps
+    np.testing.assert_allclose(s.norm_speed[1::3], nf[1::3] / 0.05, rtol=1e-14)  # v < eps -> eps
+    np.testing.assert_allclose(s.norm_speed[2::3], nf[2::3] / 0.4, rtol=1e-14)  # reversing: |v|
     assert np.all(np.isfinite(s.norm_speed))
 
 
 def _messy_log(seed=0):
     t, acc = demo_imu(20.0, terrain_amp=0.8, seed=seed)
     t = t.copy()
-    t[2000:] += 0.5          # a gap of 0.5 s (> max_gap): filter and window restart
+    t[2000:] += 0.5  # a gap of 0.5 s (> max_gap): filter and window restart
     acc = acc.copy()
-    acc[700, 1] = np.nan     # a NaN sample: skipped
+    acc[700, 1] = np.nan  # a NaN sample: skipped
     rng = np.random.default_rng(seed)
     speed = np.clip(0.3 + 0.1 * np.sin(t) + 0.02 * rng.normal(size=t.size), 0, None)
     speed[100:300] = 0.0
@@ -146,11 +150,15 @@ def test_streaming_in_random_chunks_equals_batch():
                 r = sc.push_one(t[i], *acc[i], speed[i])
                 parts.append(np.array([r]))
             else:
-                p = sc.push(t[i:i + n], acc[i:i + n], speed[i:i + n])
-                parts.append(np.column_stack([p.norm_raw, p.norm_filtered, p.norm_speed, p.v_imu_raw, p.v_imu]))
+                p = sc.push(t[i : i + n], acc[i : i + n], speed[i : i + n])
+                parts.append(
+                    np.column_stack([p.norm_raw, p.norm_filtered, p.norm_speed, p.v_imu_raw, p.v_imu])
+                )
             i += n
         got = np.vstack(parts)
-        want = np.column_stack([batch.norm_raw, batch.norm_filtered, batch.norm_speed, batch.v_imu_raw, batch.v_imu])
+        want = np.column_stack(
+            [batch.norm_raw, batch.norm_filtered, batch.norm_speed, batch.v_imu_raw, batch.v_imu]
+        )
         np.testing.assert_allclose(got, want, rtol=0, atol=1e-9, equal_nan=True)
     # the NaN sample gives NaN outputs, the gap restarts the window (k - 1 NaN scores after it)
     assert np.all(np.isnan(batch.v_imu_raw[700]))
@@ -161,12 +169,12 @@ def test_streaming_in_random_chunks_equals_batch():
 def test_gap_restarts_filter_from_steady_state_and_bad_stamps_are_rejected():
     cfg = ImuConfig()
     t, acc = demo_imu(4.0, motor_amp=0.0, noise=0.0, seed=0)  # gravity only
-    acc[400:, 2] = 5.0          # level change exactly at a gap
+    acc[400:, 2] = 5.0  # level change exactly at a gap
     t = t.copy()
     t[400:] += 1.0
     s = score_imu(t, acc, 1.0, cfg)
     np.testing.assert_allclose(s.norm_filtered[:400], 9.80665, atol=1e-12)  # no start-up transient
-    np.testing.assert_allclose(s.norm_filtered[400:], 5.0, atol=1e-12)      # restarted, no step response
+    np.testing.assert_allclose(s.norm_filtered[400:], 5.0, atol=1e-12)  # restarted, no step response
     sc = ImuScorer(cfg)
     sc.push(t[:10], acc[:10], 1.0)
     with pytest.raises(ImuDataError, match="must increase"):
@@ -182,13 +190,16 @@ def test_gap_restarts_filter_from_steady_state_and_bad_stamps_are_rejected():
     np.testing.assert_allclose(rest.norm_filtered, s.norm_filtered[10:], atol=1e-12)
 
 
-@pytest.mark.parametrize("bands,fs,match", [
-    ([[95.0, 20.0]], 200.0, r"\[95.0, 20.0\].*Nyquist"),
-    ([[27.5, 5.0]], 50.0, r"\[27.5, 5.0\].*Nyquist frequency 25 Hz"),
-    ([[27.5, 0.0]], 200.0, r"\[27.5, 0.0\].*width must be > 0"),
-    ([[2.0, 5.0]], 200.0, r"\[2.0, 5.0\].*lower edge"),
-    ([[27.5, 5.0], [29.0, 4.0]], 200.0, r"\[27.5, 5.0\] and .*\[29.0, 4.0\] overlap"),
-])
+@pytest.mark.parametrize(
+    "bands,fs,match",
+    [
+        ([[95.0, 20.0]], 200.0, r"\[95.0, 20.0\].*Nyquist"),
+        ([[27.5, 5.0]], 50.0, r"\[27.5, 5.0\].*Nyquist frequency 25 Hz"),
+        ([[27.5, 0.0]], 200.0, r"\[27.5, 0.0\].*width must be > 0"),
+        ([[2.0, 5.0]], 200.0, r"\[2.0, 5.0\].*lower edge"),
+        ([[27.5, 5.0], [29.0, 4.0]], 200.0, r"\[27.5, 5.0\] and .*\[29.0, 4.0\] overlap"),
+    ],
+)
 def test_invalid_notch_designs_are_rejected_naming_the_band(bands, fs, match):
     with pytest.raises(FilterDesignError, match=match):
         design_notch(bands, fs)
@@ -210,19 +221,19 @@ def test_observe_cell_mean_of_moving_complete_samples():
     v = np.array([np.nan, 1.0, 2.0, 3.0, 4.0, 6.0])
     sp = np.array([0.5, 0.5, 0.01, 0.5, -0.5, 0.3])
     o = observe_cell(v, sp, cfg, min_samples=3, min_speed=0.02)
-    assert o.n_samples == 4 and o.n_total == 6        # NaN window and the slow sample left out
+    assert o.n_samples == 4 and o.n_total == 6  # NaN window and the slow sample left out
     assert o.value_raw == pytest.approx((1 + 3 + 4 + 6) / 4)
     assert o.value == pytest.approx(3.5 / 4.0)
     assert observe_cell(v, sp, cfg, min_samples=5, min_speed=0.02) is None
     hi = observe_cell(np.array([3.0, 9.0]), np.array([0.3, 0.3]), cfg, 1, 0.0)
-    assert hi.value == 1.0 and hi.value_raw == 6.0    # mean first, then clip
+    assert hi.value == 1.0 and hi.value_raw == 6.0  # mean first, then clip
     with pytest.raises(ImuDataError):
         observe_cell(v, sp[:3], cfg, 1, 0.0)
 
 
 def test_propose_imu_max_is_the_percentile_of_moving_complete_windows():
     v = np.concatenate([[np.nan] * 5, np.arange(1.0, 101.0), [500.0]])
-    sp = np.concatenate([[0.3] * 105, [0.0]])   # the 500 was taken standing still
+    sp = np.concatenate([[0.3] * 105, [0.0]])  # the 500 was taken standing still
     assert propose_imu_max(v, 99, sp, 0.02) == pytest.approx(np.percentile(np.arange(1.0, 101.0), 99))
     assert propose_imu_max(v, 50) == pytest.approx(51.0)
     with pytest.raises(ImuDataError, match="no sample"):

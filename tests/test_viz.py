@@ -11,8 +11,8 @@ from roughsense.core.costmap import CostMap
 from roughsense.core.grid import GridGeometry
 from roughsense.viz import scene3d as viz
 
-VIRIDIS_0 = np.array([68, 1, 84])      # viridis(0.0)
-VIRIDIS_1 = np.array([253, 231, 37])   # viridis(1.0)
+VIRIDIS_0 = np.array([68, 1, 84])  # viridis(0.0)
+VIRIDIS_1 = np.array([253, 231, 37])  # viridis(1.0)
 CRIMSON = np.rint(np.array(viz.TRAJECTORY_RGB) * 255)
 
 
@@ -22,7 +22,7 @@ def half_map() -> CostMap:
     v = np.zeros(g.shape, np.float32)
     v[:, 12:] = 1.0
     z = np.zeros(g.shape, np.float32)
-    v[0:2, 0:2] = np.nan                     # unknown corner (lower left)
+    v[0:2, 0:2] = np.nan  # unknown corner (lower left)
     obs = np.zeros(g.shape, np.float32)
     obs[12, 4:8] = 1
     return CostMap(g, {"v_pc": v, "z": z, "observed": obs})
@@ -46,8 +46,13 @@ def test_render_size_and_halves(top_render):
     assert img.shape == (320, 480, 3) and img.dtype == np.uint8
     tv = viz.top_view(scene, 480, 320)
     # sample cell centres away from the path and the observed row
-    for x, y, rgb in [(2.25, 6.25, VIRIDIS_0), (4.75, 1.75, VIRIDIS_0), (8.25, 6.25, VIRIDIS_1),
-                      (10.75, 1.25, VIRIDIS_1), (0.25, 0.25, viz.UNKNOWN_RGB)]:
+    for x, y, rgb in [
+        (2.25, 6.25, VIRIDIS_0),
+        (4.75, 1.75, VIRIDIS_0),
+        (8.25, 6.25, VIRIDIS_1),
+        (10.75, 1.25, VIRIDIS_1),
+        (0.25, 0.25, viz.UNKNOWN_RGB),
+    ]:
         u, v = tv.pixel(x, y)
         px = img[int(v), int(u)]
         want = np.rint(np.asarray(rgb) * 255) if max(rgb) <= 1.0 else rgb
@@ -56,8 +61,8 @@ def test_render_size_and_halves(top_render):
     u0, v0 = tv.pixel(0.0, 8.0)
     u1, v1 = tv.pixel(12.0, 0.0)
     um = int(round((u0 + u1) / 2))
-    left = img[int(v0) + 2:int(v1) - 2, int(u0) + 2:um - 2]
-    right = img[int(v0) + 2:int(v1) - 2, um + 2:int(u1) - 2]
+    left = img[int(v0) + 2 : int(v1) - 2, int(u0) + 2 : um - 2]
+    right = img[int(v0) + 2 : int(v1) - 2, um + 2 : int(u1) - 2]
     assert near(left, VIRIDIS_0).mean() > 0.8
     assert near(right, VIRIDIS_1).mean() > 0.95
     assert near(right, VIRIDIS_0).mean() == 0.0 and near(left, VIRIDIS_1).mean() == 0.0
@@ -69,13 +74,13 @@ def test_trajectory_and_observed_drawn(top_render):
     # along the path y = 4 m between x = 1 and 11 m the crimson ribbon is drawn
     for x in (2.0, 5.0, 9.0):
         u, v = tv.pixel(x, 4.0)
-        patch = img[int(v) - 2:int(v) + 3, int(u) - 2:int(u) + 3]
+        patch = img[int(v) - 2 : int(v) + 3, int(u) - 2 : int(u) + 3]
         assert near(patch, CRIMSON, 8).any(), x
     crimson = near(img, CRIMSON, 8)
     rows, cols = np.nonzero(crimson)
     _, ylo = tv.pixel(0, 4.0 + 0.5)
     _, yhi = tv.pixel(0, 4.0 - 0.5)
-    assert rows.min() >= ylo and rows.max() <= yhi           # nowhere else
+    assert rows.min() >= ylo and rows.max() <= yhi  # nowhere else
     xl, _ = tv.pixel(1.0 - 0.3, 0)
     xr, _ = tv.pixel(11.0 + 0.3, 0)
     assert cols.min() >= xl and cols.max() <= xr
@@ -83,8 +88,8 @@ def test_trajectory_and_observed_drawn(top_render):
     white = near(img, (255, 255, 255), 4)
     u0, v0 = tv.pixel(2.0, 6.5)
     u1, v1 = tv.pixel(4.0, 6.0)
-    assert white[int(v0):int(v1) + 1, int(u0):int(u1) + 1].sum() > 20
-    u, v = tv.pixel(2.25, 6.25)           # the outline is inset: the cell centre stays dark
+    assert white[int(v0) : int(v1) + 1, int(u0) : int(u1) + 1].sum() > 20
+    u, v = tv.pixel(2.25, 6.25)  # the outline is inset: the cell centre stays dark
     assert near(img[int(v), int(u)], VIRIDIS_0)
 
 
@@ -97,7 +102,7 @@ def test_png_with_legend(tmp_path):
     img = np.asarray(Image.open(out).convert("RGB"))
     assert img.shape == (400, 640, 3)
     lw = viz.legend_width(640, 400)
-    legend, view = img[:, 640 - lw:], img[:, :640 - lw]
+    legend, view = img[:, 640 - lw :], img[:, : 640 - lw]
     assert near(view, VIRIDIS_0).sum() > 500 and near(view, VIRIDIS_1).sum() > 500
     # the colour bar holds both ends of viridis
     assert near(legend, VIRIDIS_0, 12).any() and near(legend, VIRIDIS_1, 12).any()
@@ -115,7 +120,7 @@ def test_status_view_and_cloud_colouring():
     np.testing.assert_allclose(col[0] * 255, VIRIDIS_0, atol=1)
     np.testing.assert_allclose(col[1] * 255, VIRIDIS_1, atol=1)
     np.testing.assert_allclose(col[2], viz.UNKNOWN_RGB)
-    np.testing.assert_allclose(col[3], viz.UNKNOWN_RGB)   # outside the grid
+    np.testing.assert_allclose(col[3], viz.UNKNOWN_RGB)  # outside the grid
     assert scene.views[:3] == ["v_pc", "v_imu", "status"]
     with pytest.raises(viz.CostMapError, match="no layer 'v_corrected'"):
         scene.with_view("v_corrected")
@@ -123,9 +128,10 @@ def test_status_view_and_cloud_colouring():
 
 def test_cell_plane_mesh_follows_normals():
     g = GridGeometry(1.0, (0, 0), (1, 1))
-    n = np.array([0.0, -0.6, 0.8])          # plane rising along +y with slope 0.75
-    cm = CostMap(g, {"v_pc": [[0.5]], "z": [[2.0]], "normal_x": [[n[0]]], "normal_y": [[n[1]]],
-                     "normal_z": [[n[2]]]})
+    n = np.array([0.0, -0.6, 0.8])  # plane rising along +y with slope 0.75
+    cm = CostMap(
+        g, {"v_pc": [[0.5]], "z": [[2.0]], "normal_x": [[n[0]]], "normal_y": [[n[1]]], "normal_z": [[n[2]]]}
+    )
     mesh = viz.cell_plane_mesh(cm, viz.cell_colors(cm, "v_pc"))
     v = np.asarray(mesh.vertices)
     h = 0.5 * 1.03
@@ -141,13 +147,18 @@ def test_run_folder_and_cli_png(tmp_path, capsys):
     src = viz.load_costmap_source(run)
     assert src.trajectory.shape == (3, 3)
     png = tmp_path / "view.png"
-    assert main(["view", str(run), "--png", str(png), "--camera", "top", "--width", "400", "--height", "300"]) == 0
+    assert (
+        main(["view", str(run), "--png", str(png), "--camera", "top", "--width", "400", "--height", "300"])
+        == 0
+    )
     from PIL import Image
 
     assert Image.open(png).size == (400, 300)
     capsys.readouterr()
-    for argv, msg in [(["view", str(tmp_path / "nope"), "--png", str(png)], "does not exist"),
-                      (["view", str(run), "--layer", "v_nope", "--png", str(png)], "no layer 'v_nope'")]:
+    for argv, msg in [
+        (["view", str(tmp_path / "nope"), "--png", str(png)], "does not exist"),
+        (["view", str(run), "--layer", "v_nope", "--png", str(png)], "no layer 'v_nope'"),
+    ]:
         assert main(argv) == 2
         err = capsys.readouterr().err.strip()
         assert err.count("\n") == 0 and msg in err

@@ -36,9 +36,11 @@ class Calibration:
     def to_yaml(self) -> str:
         import yaml
 
-        head = (f"# Normalisation maxima proposed by `roughsense calibrate` ({self.percentile:g}th percentile of "
-                f"{self.n_pc} cells' V_pc_hat and {self.n_imu} observed cells' V_imu_hat).\n"
-                "# Use with --config; merge into your own config file if you have one.\n")
+        head = (
+            f"# Normalisation maxima proposed by `roughsense calibrate` ({self.percentile:g}th percentile of "
+            f"{self.n_pc} cells' V_pc_hat and {self.n_imu} observed cells' V_imu_hat).\n"
+            "# Use with --config; merge into your own config file if you have one.\n"
+        )
         return head + yaml.safe_dump(self.overrides(), sort_keys=False)
 
 
@@ -52,7 +54,9 @@ def propose_maxima(costmap: CostMap, percentile: float = 99.0, region=None) -> C
         xc, yc = costmap.geometry.centers()
         mask = (xc >= x0) & (xc <= x1) & (yc >= y0) & (yc <= y1)
         if not mask.any():
-            raise CostMapError(f"region {region} holds no cell of the cost map (extent {costmap.geometry.extent})")
+            raise CostMapError(
+                f"region {region} holds no cell of the cost map (extent {costmap.geometry.extent})"
+            )
 
     def pick(layer):
         if layer not in costmap:

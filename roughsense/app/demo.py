@@ -57,16 +57,29 @@ def truth_agreement(costmap, truth, max_distance: float | None = None, path_xy=N
         from scipy.spatial import cKDTree
 
         d, _ = cKDTree(np.asarray(path_xy)[:, :2]).query(np.c_[xc.ravel(), yc.ravel()])
-        ok &= (d.reshape(g.shape) <= max_distance)
+        ok &= d.reshape(g.shape) <= max_distance
     n = int(ok.sum())
     if n < 3:
         return {"n_cells": n, "spearman": np.nan, "pearson": np.nan}
-    return {"n_cells": n, "spearman": float(spearmanr(est[ok], true[ok]).statistic),
-            "pearson": float(pearsonr(est[ok], true[ok]).statistic), "est": est[ok], "true": true[ok]}
+    return {
+        "n_cells": n,
+        "spearman": float(spearmanr(est[ok], true[ok]).statistic),
+        "pearson": float(pearsonr(est[ok], true[ok]).statistic),
+        "est": est[ok],
+        "true": true[ok],
+    }
 
 
-def run_one(outdir: Path, terrain: str, speed: float, seed: int, cfg: Config, fmt: str = "ros2",
-            progress: bool | None = None, log=print) -> dict:
+def run_one(
+    outdir: Path,
+    terrain: str,
+    speed: float,
+    seed: int,
+    cfg: Config,
+    fmt: str = "ros2",
+    progress: bool | None = None,
+    log=print,
+) -> dict:
     """Simulate, write, find the notch, replay, evaluate one run; returns its summary row."""
     from roughsense.app.evaluate import evaluate_run
     from roughsense.app.pipeline import run_bag
@@ -88,8 +101,14 @@ def run_one(outdir: Path, terrain: str, speed: float, seed: int, cfg: Config, fm
     plot_spectra(res_spec, title=f"{terrain} {speed:g} m/s: stationary vs moving", path=d / "spectrum.png")
     bands = res_spec.bands
     run_cfg = cfg.replace(imu={"notch_bands": bands}) if bands else cfg
-    log(f"[{terrain} {speed:g} m/s] rover lines found: "
-        + (", ".join(f"{c:.2f} Hz (width {w:.1f})" for c, w in bands) if bands else "none (config's bands kept)"))
+    log(
+        f"[{terrain} {speed:g} m/s] rover lines found: "
+        + (
+            ", ".join(f"{c:.2f} Hz (width {w:.1f})" for c, w in bands)
+            if bands
+            else "none (config's bands kept)"
+        )
+    )
     t1 = time.perf_counter()
     log(f"[{terrain} {speed:g} m/s] replaying {paths['bag']} through the online estimator ...")
     res = run_bag(paths["bag"], run_cfg, outdir=d / "run", progress=progress)
@@ -98,29 +117,61 @@ def run_one(outdir: Path, terrain: str, speed: float, seed: int, cfg: Config, fm
     ev.write(d / "run")
     agree = truth_agreement(res.costmap, sim.truth, max_distance=cfg.grid.window / 2, path_xy=sim.driven_path)
     if agree["n_cells"] >= 3:
-        plot_truth_agreement(agree["est"], agree["true"], agree["spearman"], title=f"{terrain} {speed:g} m/s",
-                             path=d / "vpc_vs_true_roughness.png")
+        plot_truth_agreement(
+            agree["est"],
+            agree["true"],
+            agree["spearman"],
+            title=f"{terrain} {speed:g} m/s",
+            path=d / "vpc_vs_true_roughness.png",
+        )
     o = ev.overall
     tim = ev.timing.set_index("block")["mean_us"]
     marks = dict(zip(ev.bands["band"], ev.bands["mark"]))
     pvals = dict(zip(ev.bands["band"], ev.bands["p_value"]))
-    row = {"terrain": terrain, "speed_ms": speed, "seed": seed, "updates": len(res.estimator.updates),
-           "cells_observed": int(np.nansum(res.costmap["observed"])), "pairs": o["n"],
-           "e_pc": o["e_pc_mean"], "e_corrected": o["e_corrected_mean"], "improvement_pct": o["improvement_pct"],
-           "short": marks.get("short"), "medium": marks.get("medium"), "long": marks.get("long"),
-           "p_short": pvals.get("short"), "p_medium": pvals.get("medium"), "p_long": pvals.get("long"),
-           "alpha": res.estimator.rls.alpha, "beta": res.estimator.rls.beta,
-           "spearman_vpc_true": agree["spearman"], "truth_cells": agree["n_cells"],
-           "notch_hz": ";".join(f"{c:.2f}" for c, _ in bands),
-           "prediction_us": float(tim.get("prediction", np.nan)), "correction_us": float(tim.get("correction", np.nan)),
-           "sim_s": t_sim, "pipeline_s": t_run, "outdir": str(d)}
-    log(f"[{terrain} {speed:g} m/s] mean error V_pc {row['e_pc']:.3f} -> V_corrected {row['e_corrected']:.3f} "
-        f"({row['improvement_pct']:+.0f} %), Spearman(V_pc, true roughness) = {row['spearman_vpc_true']:.2f}")
+    row = {
+        "terrain": terrain,
+        "speed_ms": speed,
+        "seed": seed,
+        "updates": len(res.estimator.updates),
+        "cells_observed": int(np.nansum(res.costmap["observed"])),
+        "pairs": o["n"],
+        "e_pc": o["e_pc_mean"],
+        "e_corrected": o["e_corrected_mean"],
+        "improvement_pct": o["improvement_pct"],
+        "short": marks.get("short"),
+        "medium": marks.get("medium"),
+        "long": marks.get("long"),
+        "p_short": pvals.get("short"),
+        "p_medium": pvals.get("medium"),
+        "p_long": pvals.get("long"),
+        "alpha": res.estimator.rls.alpha,
+        "beta": res.estimator.rls.beta,
+        "spearman_vpc_true": agree["spearman"],
+        "truth_cells": agree["n_cells"],
+        "notch_hz": ";".join(f"{c:.2f}" for c, _ in bands),
+        "prediction_us": float(tim.get("prediction", np.nan)),
+        "correction_us": float(tim.get("correction", np.nan)),
+        "sim_s": t_sim,
+        "pipeline_s": t_run,
+        "outdir": str(d),
+    }
+    log(
+        f"[{terrain} {speed:g} m/s] mean error V_pc {row['e_pc']:.3f} -> V_corrected {row['e_corrected']:.3f} "
+        f"({row['improvement_pct']:+.0f} %), Spearman(V_pc, true roughness) = {row['spearman_vpc_true']:.2f}"
+    )
     return row
 
 
-def run_demo(outdir: str | os.PathLike = "roughsense-demo", terrains=("lunalab",), speeds=(0.3,), seed: int = 0,
-             cfg: Config | None = None, fmt: str = "ros2", progress: bool | None = None, log=print) -> DemoResult:
+def run_demo(
+    outdir: str | os.PathLike = "roughsense-demo",
+    terrains=("lunalab",),
+    speeds=(0.3,),
+    seed: int = 0,
+    cfg: Config | None = None,
+    fmt: str = "ros2",
+    progress: bool | None = None,
+    log=print,
+) -> DemoResult:
     """Run the demo for every terrain x speed; write ``summary.csv``, ``summary.md`` and figures."""
     from roughsense.app.evaluate import evaluate_run
     from roughsense.viz.plots_eval import plot_error_vs_distance
@@ -138,20 +189,28 @@ def run_demo(outdir: str | os.PathLike = "roughsense-demo", terrains=("lunalab",
     res = DemoResult(out, table)
     res.written.append(atomic_write_text(out / "summary.csv", table.to_csv(index=False)))
     res.written.append(atomic_write_text(out / "summary.md", summary_markdown(table)))
-    res.written.append(atomic_write_text(out / "summary.json", json.dumps(_jsonable(rows), indent=2, default=str)))
+    res.written.append(
+        atomic_write_text(out / "summary.json", json.dumps(_jsonable(rows), indent=2, default=str))
+    )
     res.written.append(plot_error_vs_distance(curves, path=out / "error_vs_distance.png"))
     return res
 
 
 def summary_markdown(table: pd.DataFrame) -> str:
-    lines = ["| terrain | speed [m/s] | updates | mean e_pc | mean e_corrected | improvement | bands (short/med/long) "
-             "| Spearman V_pc vs true roughness | alpha | beta | paper (e_pc -> e_corr, impr.) |",
-             "|---|---|---|---|---|---|---|---|---|---|---|"]
+    lines = [
+        "| terrain | speed [m/s] | updates | mean e_pc | mean e_corrected | improvement | bands (short/med/long) "
+        "| Spearman V_pc vs true roughness | alpha | beta | paper (e_pc -> e_corr, impr.) |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
     for r in table.itertuples():
         p = PAPER.get(r.terrain)
         ref = f"{p[0]:.3f} -> {p[1]:.3f} ({p[2]} %)" if p else ""
-        lines.append(f"| {r.terrain} | {r.speed_ms:g} | {r.updates} | {r.e_pc:.3f} | {r.e_corrected:.3f} | "
-                     f"{r.improvement_pct:+.0f} % | {r.short} / {r.medium} / {r.long} | {r.spearman_vpc_true:.2f} | "
-                     f"{r.alpha:.2f} | {r.beta:.2f} | {ref} |")
-    return "\n".join(lines) + "\n\nBand marks: paired Wilcoxon signed-rank test of e_pc vs e_corrected " \
-                              "(*** p<0.001, ** p<0.01, * p<0.05, n.s. not significant).\n"
+        lines.append(
+            f"| {r.terrain} | {r.speed_ms:g} | {r.updates} | {r.e_pc:.3f} | {r.e_corrected:.3f} | "
+            f"{r.improvement_pct:+.0f} % | {r.short} / {r.medium} / {r.long} | {r.spearman_vpc_true:.2f} | "
+            f"{r.alpha:.2f} | {r.beta:.2f} | {ref} |"
+        )
+    return (
+        "\n".join(lines) + "\n\nBand marks: paired Wilcoxon signed-rank test of e_pc vs e_corrected "
+        "(*** p<0.001, ** p<0.01, * p<0.05, n.s. not significant).\n"
+    )

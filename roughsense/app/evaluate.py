@@ -33,8 +33,13 @@ from roughsense.errors import InputFileError
 BANDS = ("short", "medium", "long")
 
 
-def pair_errors(updates: pd.DataFrame, predictions: pd.DataFrame, resolution: float, max_shift: int | None = None,
-                min_shift: int = 1) -> pd.DataFrame:
+def pair_errors(
+    updates: pd.DataFrame,
+    predictions: pd.DataFrame,
+    resolution: float,
+    max_shift: int | None = None,
+    min_shift: int = 1,
+) -> pd.DataFrame:
     """One row per (update u, shift s) whose target cell was predicted at u and observed later:
     columns update, shift, distance, kx, ky, v_pc, v_corrected, v_imu, e_pc, e_corrected."""
     cols = ["update", "shift", "distance", "kx", "ky", "v_pc", "v_corrected", "v_imu", "e_pc", "e_corrected"]
@@ -60,8 +65,11 @@ def pair_errors(updates: pd.DataFrame, predictions: pd.DataFrame, resolution: fl
         tgt = u + s
         ok = np.isfinite(obs[tgt])
         if ok.any():
-            rows.append(pd.DataFrame({"update": u[ok], "shift": s, "kx": kx[tgt[ok]], "ky": ky[tgt[ok]],
-                                      "v_imu": obs[tgt[ok]]}))
+            rows.append(
+                pd.DataFrame(
+                    {"update": u[ok], "shift": s, "kx": kx[tgt[ok]], "ky": ky[tgt[ok]], "v_imu": obs[tgt[ok]]}
+                )
+            )
     if not rows:
         return pd.DataFrame(columns=cols)
     want = pd.concat(rows, ignore_index=True)
@@ -77,11 +85,17 @@ def pair_errors(updates: pd.DataFrame, predictions: pd.DataFrame, resolution: fl
 def error_by_distance(pairs: pd.DataFrame) -> pd.DataFrame:
     """Mean and standard error of e_pc and e_corrected per shift / distance."""
     if len(pairs) == 0:
-        return pd.DataFrame(columns=["shift", "distance", "n", "e_pc_mean", "e_pc_sem", "e_corrected_mean",
-                                     "e_corrected_sem"])
+        return pd.DataFrame(
+            columns=["shift", "distance", "n", "e_pc_mean", "e_pc_sem", "e_corrected_mean", "e_corrected_sem"]
+        )
     g = pairs.groupby(["shift", "distance"])
-    out = g.agg(n=("e_pc", "size"), e_pc_mean=("e_pc", "mean"), e_pc_std=("e_pc", "std"),
-                e_corrected_mean=("e_corrected", "mean"), e_corrected_std=("e_corrected", "std")).reset_index()
+    out = g.agg(
+        n=("e_pc", "size"),
+        e_pc_mean=("e_pc", "mean"),
+        e_pc_std=("e_pc", "std"),
+        e_corrected_mean=("e_corrected", "mean"),
+        e_corrected_std=("e_corrected", "std"),
+    ).reset_index()
     sq = np.sqrt(out["n"].clip(lower=1))
     out["e_pc_sem"] = (out.pop("e_pc_std") / sq).fillna(0.0)
     out["e_corrected_sem"] = (out.pop("e_corrected_std") / sq).fillna(0.0)
@@ -108,15 +122,32 @@ def band_tests(pairs: pd.DataFrame, edges: tuple[float, float] | None = None) ->
 
     rows = []
     if len(pairs) == 0:
-        return pd.DataFrame(columns=["band", "shift_from", "shift_to", "n", "e_pc_mean", "e_corrected_mean",
-                                     "e_pc_median", "e_corrected_median", "improvement_pct", "wilcoxon_stat",
-                                     "p_value", "mark"])
+        return pd.DataFrame(
+            columns=[
+                "band",
+                "shift_from",
+                "shift_to",
+                "n",
+                "e_pc_mean",
+                "e_corrected_mean",
+                "e_pc_median",
+                "e_corrected_median",
+                "improvement_pct",
+                "wilcoxon_stat",
+                "p_value",
+                "mark",
+            ]
+        )
     smax = int(pairs["shift"].max())
     lo, hi = band_edges(smax, edges)
     limits = {"short": (0, lo), "medium": (lo, hi), "long": (hi, np.inf)}
     for name in BANDS:
         a, b = limits[name]
-        sel = pairs[(pairs["shift"] > a) & (pairs["shift"] <= b)] if name != "short" else pairs[pairs["shift"] <= b]
+        sel = (
+            pairs[(pairs["shift"] > a) & (pairs["shift"] <= b)]
+            if name != "short"
+            else pairs[pairs["shift"] <= b]
+        )
         e1, e2 = sel["e_pc"].to_numpy(), sel["e_corrected"].to_numpy()
         stat = p = np.nan
         if e1.size >= 2 and np.any(e1 != e2):
@@ -125,13 +156,22 @@ def band_tests(pairs: pd.DataFrame, edges: tuple[float, float] | None = None) ->
         m1 = float(e1.mean()) if e1.size else np.nan
         m2 = float(e2.mean()) if e2.size else np.nan
         worse = bool(e1.size) and float(np.median(e2 - e1)) > 0
-        rows.append({"band": name, "shift_from": int(np.floor(a)) + 1 if name != "short" else int(pairs["shift"].min()),
-                     "shift_to": int(min(np.floor(b), smax)), "n": int(e1.size), "e_pc_mean": m1, "e_corrected_mean": m2,
-                     "e_pc_median": float(np.median(e1)) if e1.size else np.nan,
-                     "e_corrected_median": float(np.median(e2)) if e2.size else np.nan,
-                     "improvement_pct": 100.0 * (m1 - m2) / m1 if e1.size and m1 > 0 else np.nan,
-                     "wilcoxon_stat": stat, "p_value": p,
-                     "mark": significance_mark(p) + (" (worse)" if worse and np.isfinite(p) and p < 0.05 else "")})
+        rows.append(
+            {
+                "band": name,
+                "shift_from": int(np.floor(a)) + 1 if name != "short" else int(pairs["shift"].min()),
+                "shift_to": int(min(np.floor(b), smax)),
+                "n": int(e1.size),
+                "e_pc_mean": m1,
+                "e_corrected_mean": m2,
+                "e_pc_median": float(np.median(e1)) if e1.size else np.nan,
+                "e_corrected_median": float(np.median(e2)) if e2.size else np.nan,
+                "improvement_pct": 100.0 * (m1 - m2) / m1 if e1.size and m1 > 0 else np.nan,
+                "wilcoxon_stat": stat,
+                "p_value": p,
+                "mark": significance_mark(p) + (" (worse)" if worse and np.isfinite(p) and p < 0.05 else ""),
+            }
+        )
     return pd.DataFrame(rows)
 
 
@@ -140,8 +180,12 @@ def overall(pairs: pd.DataFrame) -> dict:
     if len(pairs) == 0:
         return {"n": 0, "e_pc_mean": np.nan, "e_corrected_mean": np.nan, "improvement_pct": np.nan}
     m1, m2 = float(pairs["e_pc"].mean()), float(pairs["e_corrected"].mean())
-    return {"n": int(len(pairs)), "e_pc_mean": m1, "e_corrected_mean": m2,
-            "improvement_pct": 100.0 * (m1 - m2) / m1 if m1 > 0 else np.nan}
+    return {
+        "n": int(len(pairs)),
+        "e_pc_mean": m1,
+        "e_corrected_mean": m2,
+        "improvement_pct": 100.0 * (m1 - m2) / m1 if m1 > 0 else np.nan,
+    }
 
 
 def timing_summary(updates: pd.DataFrame) -> pd.DataFrame:
@@ -151,8 +195,14 @@ def timing_summary(updates: pd.DataFrame) -> pd.DataFrame:
     for col in [c for c in updates.columns if c.endswith("_us")]:
         v = upd[col].to_numpy(float)
         v = v[np.isfinite(v)]
-        rows.append({"block": col[:-3], "n": int(v.size), "mean_us": float(v.mean()) if v.size else np.nan,
-                     "std_us": float(v.std()) if v.size else np.nan})
+        rows.append(
+            {
+                "block": col[:-3],
+                "n": int(v.size),
+                "mean_us": float(v.mean()) if v.size else np.nan,
+                "std_us": float(v.std()) if v.size else np.nan,
+            }
+        )
     tot = sum(r["mean_us"] for r in rows if np.isfinite(r["mean_us"]))
     rows.append({"block": "total", "n": int(len(upd)), "mean_us": tot, "std_us": np.nan})
     return pd.DataFrame(rows)
@@ -181,8 +231,13 @@ class Evaluation:
         return plot_bands({self.label or "run": (self.pairs, self.bands)}, path=path)
 
     def to_dict(self) -> dict:
-        return {"label": self.label, "overall": self.overall, "bands": self.bands.to_dict(orient="records"),
-                "timing": self.timing.to_dict(orient="records"), **self.meta}
+        return {
+            "label": self.label,
+            "overall": self.overall,
+            "bands": self.bands.to_dict(orient="records"),
+            "timing": self.timing.to_dict(orient="records"),
+            **self.meta,
+        }
 
     def write(self, outdir: str | os.PathLike, prefix: str = "eval") -> list[Path]:
         from roughsense.core.costmap import _jsonable
@@ -191,8 +246,12 @@ class Evaluation:
         out = Path(outdir)
         out.mkdir(parents=True, exist_ok=True)
         w = []
-        for name, df in (("pairs", self.pairs), ("error_vs_distance", self.by_distance), ("bands", self.bands),
-                         ("timing", self.timing)):
+        for name, df in (
+            ("pairs", self.pairs),
+            ("error_vs_distance", self.by_distance),
+            ("bands", self.bands),
+            ("timing", self.timing),
+        ):
             p = out / f"{prefix}_{name}.csv"
             atomic_write_text(p, df.to_csv(index=False))
             w.append(p)
@@ -205,23 +264,39 @@ class Evaluation:
         return w
 
 
-def evaluate(updates: pd.DataFrame, predictions: pd.DataFrame, resolution: float, max_shift: int | None = None,
-             edges: tuple[float, float] | None = None, label: str = "") -> Evaluation:
+def evaluate(
+    updates: pd.DataFrame,
+    predictions: pd.DataFrame,
+    resolution: float,
+    max_shift: int | None = None,
+    edges: tuple[float, float] | None = None,
+    label: str = "",
+) -> Evaluation:
     """Evaluate one run from its update log and prediction log (as the estimator writes them)."""
     pairs = pair_errors(updates, predictions, resolution, max_shift)
-    return Evaluation(pairs, error_by_distance(pairs), band_tests(pairs, edges), overall(pairs),
-                      timing_summary(updates), label)
+    return Evaluation(
+        pairs,
+        error_by_distance(pairs),
+        band_tests(pairs, edges),
+        overall(pairs),
+        timing_summary(updates),
+        label,
+    )
 
 
 def read_run(outdir: str | os.PathLike) -> tuple[pd.DataFrame, pd.DataFrame, float]:
     """The update log, prediction log and grid resolution of a run folder."""
     d = Path(outdir)
     if not d.is_dir():
-        raise InputFileError(f"run folder {d} does not exist (expected the output folder of `roughsense run`)")
+        raise InputFileError(
+            f"run folder {d} does not exist (expected the output folder of `roughsense run`)"
+        )
     need = {"updates": d / "updates.csv", "predictions": d / "predictions.csv", "config": d / "config.yaml"}
     missing = [str(p.name) for p in need.values() if not p.is_file()]
     if missing:
-        raise InputFileError(f"run folder {d} lacks {', '.join(missing)} (expected the output of `roughsense run`)")
+        raise InputFileError(
+            f"run folder {d} lacks {', '.join(missing)} (expected the output of `roughsense run`)"
+        )
     from roughsense.config import load_config
 
     try:
@@ -229,15 +304,19 @@ def read_run(outdir: str | os.PathLike) -> tuple[pd.DataFrame, pd.DataFrame, flo
         pred = pd.read_csv(need["predictions"])
     except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as e:
         raise InputFileError(f"{d}: the update or prediction log is not a readable CSV: {e}") from None
-    for name, df, cols in (("updates.csv", upd, ("index", "kx", "ky", "left_kx", "left_ky", "v_imu")),
-                           ("predictions.csv", pred, ("update", "kx", "ky", "v_pc", "v_corrected"))):
+    for name, df, cols in (
+        ("updates.csv", upd, ("index", "kx", "ky", "left_kx", "left_ky", "v_imu")),
+        ("predictions.csv", pred, ("update", "kx", "ky", "v_pc", "v_corrected")),
+    ):
         lack = [c for c in cols if c not in df.columns]
         if lack:
             raise InputFileError(f"{d / name}: missing column(s) {', '.join(lack)}")
     return upd, pred, load_config(need["config"]).grid.resolution
 
 
-def evaluate_run(outdir: str | os.PathLike, max_shift: int | None = None, edges=None, label: str = "") -> Evaluation:
+def evaluate_run(
+    outdir: str | os.PathLike, max_shift: int | None = None, edges=None, label: str = ""
+) -> Evaluation:
     """Evaluate a run folder written by :meth:`roughsense.app.pipeline.RunResult.write`."""
     upd, pred, res = read_run(outdir)
     return evaluate(upd, pred, res, max_shift, edges, label or Path(outdir).name)

@@ -1,9 +1,9 @@
 """Cost map from an exported, accumulated SLAM map (PLY/PCD/XYZ/...): the offline entry point.
 
-    >>> from roughsense.app.mapping import map_cloud
-    >>> result = map_cloud("site.ply")                 # whole map
-    >>> result = map_cloud("site.ply", pose=(3, 1, 0)) # the 5 m window around a rover pose
-    >>> result.costmap["v_pc"]                          # float32 (ny, nx), NaN = unknown
+>>> from roughsense.app.mapping import map_cloud
+>>> result = map_cloud("site.ply")                 # whole map
+>>> result = map_cloud("site.ply", pose=(3, 1, 0)) # the 5 m window around a rover pose
+>>> result.costmap["v_pc"]                          # float32 (ny, nx), NaN = unknown
 """
 
 from __future__ import annotations
@@ -35,13 +35,23 @@ class MapResult:
 
     def summary(self) -> dict:
         s = self.costmap.summary("v_pc")
-        s.update(points=self.n_points, dropped=self.n_dropped, seconds=round(self.seconds, 3),
-                 filled=self.roughness.stats.get("filled", 0), degenerate=self.roughness.stats.get("degenerate", 0))
+        s.update(
+            points=self.n_points,
+            dropped=self.n_dropped,
+            seconds=round(self.seconds, 3),
+            filled=self.roughness.stats.get("filled", 0),
+            degenerate=self.roughness.stats.get("degenerate", 0),
+        )
         return s
 
 
-def map_cloud(source: str | os.PathLike | np.ndarray, cfg: Config | None = None, pose: tuple | None = None,
-              engine: str | None = None, progress: bool | None = None) -> MapResult:
+def map_cloud(
+    source: str | os.PathLike | np.ndarray,
+    cfg: Config | None = None,
+    pose: tuple | None = None,
+    engine: str | None = None,
+    progress: bool | None = None,
+) -> MapResult:
     """V_pc cost map of a cloud file or an (n, 3) array: whole map, or the window around ``pose``."""
     from roughsense.io.clouds import read_cloud
 
@@ -64,9 +74,14 @@ def map_cloud(source: str | os.PathLike | np.ndarray, cfg: Config | None = None,
     if st["known"] == 0:
         raise PointCloudError(
             f"{name}: no cell could be fitted ({st['cells']} cells: {st['sparse']} with fewer than "
-            f"{cfg.grid.min_points} points, {st['degenerate']} degenerate (collinear points), {st['empty']} empty)")
-    meta = {"source": name, "mode": "window" if pose is not None else "whole",
-            "pose": list(map(float, pose)) if pose is not None else None,
-            "engine": engine or cfg.roughness.engine, "pc_max": cfg.roughness.pc_max}
+            f"{cfg.grid.min_points} points, {st['degenerate']} degenerate (collinear points), {st['empty']} empty)"
+        )
+    meta = {
+        "source": name,
+        "mode": "window" if pose is not None else "whole",
+        "pose": list(map(float, pose)) if pose is not None else None,
+        "engine": engine or cfg.roughness.engine,
+        "pc_max": cfg.roughness.pc_max,
+    }
     cm = rough.to_costmap(meta)
     return MapResult(cm, rough, len(cloud), dropped, time.perf_counter() - t0, name)

@@ -82,13 +82,23 @@ class RunResult:
         obs = int(np.nansum(cm["observed"])) if cm.geometry.size else 0
         known = int(np.isfinite(cm["v_pc"]).sum()) if cm.geometry.size else 0
         tim = self.timing
-        return _jsonable({
-            "source": self.source, "partial": self.partial, "reason": self.reason, "seconds": round(self.seconds, 3),
-            "records": est.counts, "updates": len(est.updates), "cells_known": known, "cells_observed": obs,
-            "alpha": est.rls.alpha, "beta": est.rls.beta,
-            "timing_mean_us": {r.block: r.mean_us for r in tim.itertuples()},
-            "problems": self.problems[:200], "n_problems": len(self.problems),
-        })
+        return _jsonable(
+            {
+                "source": self.source,
+                "partial": self.partial,
+                "reason": self.reason,
+                "seconds": round(self.seconds, 3),
+                "records": est.counts,
+                "updates": len(est.updates),
+                "cells_known": known,
+                "cells_observed": obs,
+                "alpha": est.rls.alpha,
+                "beta": est.rls.beta,
+                "timing_mean_us": {r.block: r.mean_us for r in tim.itertuples()},
+                "problems": self.problems[:200],
+                "n_problems": len(self.problems),
+            }
+        )
 
     def write(self, outdir: str | os.PathLike, plots: bool = True) -> list[Path]:
         """Write every output into ``outdir`` (see the module doc). Returns the paths."""
@@ -102,8 +112,14 @@ class RunResult:
         w.append(_csv(self.timing, out / "timing.csv"))
         cm = self.costmap
         if cm.geometry.size:
-            cm.meta.update({"source": self.source, "partial": self.partial, "alpha": self.estimator.rls.alpha,
-                            "beta": self.estimator.rls.beta})
+            cm.meta.update(
+                {
+                    "source": self.source,
+                    "partial": self.partial,
+                    "alpha": self.estimator.rls.alpha,
+                    "beta": self.estimator.rls.beta,
+                }
+            )
             w.append(cm.save(out / "costmap.npz"))
             w.append(_csv(self.cells, out / "cells.csv"))
             if plots:
@@ -127,8 +143,15 @@ def _csv(df, path: Path) -> Path:
     return path
 
 
-def run_records(records, cfg: Config | None = None, source: str = "<records>", time_range=None,
-                progress: bool | None = None, engine: str | None = None, stop_on_error: bool = False) -> RunResult:
+def run_records(
+    records,
+    cfg: Config | None = None,
+    source: str = "<records>",
+    time_range=None,
+    progress: bool | None = None,
+    engine: str | None = None,
+    stop_on_error: bool = False,
+) -> RunResult:
     """Feed records (in time order) through a new Estimator. Ctrl-C or an error midway gives a
     partial result (``partial=True``) instead of losing what was processed; the error is re-raised
     after the outputs are written by the caller only if ``stop_on_error``."""
@@ -140,8 +163,13 @@ def run_records(records, cfg: Config | None = None, source: str = "<records>", t
     t0 = time.perf_counter()
     t_start, t_end = time_range if time_range else (None, None)
     span = (t_end - t_start) if time_range else None
-    with bar(total=round(span, 1) if span else None, desc="replay", unit="s", show=progress,
-             bar_format="{l_bar}{bar}| {n:.1f}/{total:.1f} s bag time [{elapsed}<{remaining}]" if span else None) as pb:
+    with bar(
+        total=round(span, 1) if span else None,
+        desc="replay",
+        unit="s",
+        show=progress,
+        bar_format="{l_bar}{bar}| {n:.1f}/{total:.1f} s bag time [{elapsed}<{remaining}]" if span else None,
+    ) as pb:
         last = 0.0
         try:
             for rec in records:
@@ -165,8 +193,13 @@ def run_records(records, cfg: Config | None = None, source: str = "<records>", t
     return res
 
 
-def run_bag(path: str | os.PathLike, cfg: Config | None = None, outdir: str | os.PathLike | None = None,
-            progress: bool | None = None, engine: str | None = None) -> RunResult:
+def run_bag(
+    path: str | os.PathLike,
+    cfg: Config | None = None,
+    outdir: str | os.PathLike | None = None,
+    progress: bool | None = None,
+    engine: str | None = None,
+) -> RunResult:
     """Replay a ROS 1 / ROS 2 (sqlite3, mcap) bag; write the outputs to ``outdir`` if given.
 
     Missing topics and unreadable bags raise :class:`~roughsense.errors.BagError` before anything
@@ -178,8 +211,14 @@ def run_bag(path: str | os.PathLike, cfg: Config | None = None, outdir: str | os
 
     cfg = cfg or Config()
     with open_bag(path, cfg.bag) as bag:
-        res = run_records(bag.records(batch_imu=True), cfg, source=str(path), time_range=bag.time_range,
-                          progress=progress, engine=engine)
+        res = run_records(
+            bag.records(batch_imu=True),
+            cfg,
+            source=str(path),
+            time_range=bag.time_range,
+            progress=progress,
+            engine=engine,
+        )
         res.problems = list(bag.report.warnings()) + res.problems
     if outdir is not None:
         res.write(outdir)

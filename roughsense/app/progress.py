@@ -20,5 +20,13 @@ def bar(total: float | None = None, desc: str = "", unit: str = "it", show: bool
     """A tqdm bar (or a do-nothing stand-in when progress is off). Use as a context manager."""
     from tqdm.auto import tqdm
 
-    return tqdm(total=total, desc=desc, unit=unit, disable=not enabled(show), file=sys.stderr,
-                dynamic_ncols=True, leave=False, **kw)
+    return tqdm(
+        total=total,
+        desc=desc,
+        unit=unit,
+        disable=not enabled(show),
+        file=sys.stderr,
+        dynamic_ncols=True,
+        leave=False,
+        **kw,
+    )

@@ -38,8 +38,8 @@ def build_parser() -> argparse.ArgumentParser:
     from roughsense import __version__
 
     parser = argparse.ArgumentParser(
-        prog="roughsense",
-        description="Terrain vibration cost maps from a rover's LiDAR map and IMU.")
+        prog="roughsense", description="Terrain vibration cost maps from a rover's LiDAR map and IMU."
+    )
     parser.add_argument("--version", action="version", version=f"roughsense {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name, modname in COMMANDS.items():

@@ -8,10 +8,17 @@ HELP = "propose the normalisation maxima pc_max / imu_max from a run folder or c
 
 
 def add_arguments(p):
-    p.add_argument("source", metavar="OUTDIR|COSTMAP", help="run folder (costmap.npz inside) or a .npz cost map")
+    p.add_argument(
+        "source", metavar="OUTDIR|COSTMAP", help="run folder (costmap.npz inside) or a .npz cost map"
+    )
     p.add_argument("--percentile", type=float, default=99.0, help="percentile of the raw values (default 99)")
-    p.add_argument("--region", nargs=4, type=float, metavar=("XMIN", "XMAX", "YMIN", "YMAX"),
-                   help="only cells in this rectangle [m] (e.g. the roughest area still traversable)")
+    p.add_argument(
+        "--region",
+        nargs=4,
+        type=float,
+        metavar=("XMIN", "XMAX", "YMIN", "YMAX"),
+        help="only cells in this rectangle [m] (e.g. the roughest area still traversable)",
+    )
     p.add_argument("-o", "--output", metavar="FILE", help="YAML to write (default: SOURCE/calibration.yaml)")
 
 

@@ -3,17 +3,24 @@
 from __future__ import annotations
 
 HELP = "evaluate a run folder: prediction error vs distance, Wilcoxon tests per band, timing table"
-DESCRIPTION = ("Pair each prediction made at update time with the later observation of that cell along the path "
-               "actually driven; report mean error (and standard error) against prediction distance, short / "
-               "medium / long bands with the paired Wilcoxon signed-rank test, the overall improvement and the "
-               "per-block timing; write tables (CSV, JSON) and figures (like the paper's Fig. 5 and 6).")
+DESCRIPTION = (
+    "Pair each prediction made at update time with the later observation of that cell along the path "
+    "actually driven; report mean error (and standard error) against prediction distance, short / "
+    "medium / long bands with the paired Wilcoxon signed-rank test, the overall improvement and the "
+    "per-block timing; write tables (CSV, JSON) and figures (like the paper's Fig. 5 and 6)."
+)
 
 
 def add_arguments(p):
     p.add_argument("outdir", metavar="OUTDIR", help="folder written by `roughsense run` or `roughsense demo`")
     p.add_argument("--max-shift", type=int, help="largest shift in cells (default: all logged)")
-    p.add_argument("--bands", nargs=2, type=float, metavar=("S1", "S2"),
-                   help="shift limits between short|medium and medium|long (default: thirds)")
+    p.add_argument(
+        "--bands",
+        nargs=2,
+        type=float,
+        metavar=("S1", "S2"),
+        help="shift limits between short|medium and medium|long (default: thirds)",
+    )
     p.add_argument("-o", "--output", metavar="DIR", help="where to write (default: OUTDIR)")
 
 
@@ -30,11 +37,15 @@ def report_evaluation(outdir, max_shift=None, bands=None, output=None):
     if o["n"] == 0:
         print(f"{outdir}: no prediction could be paired with a later observation (too short a run?)")
     else:
-        print(f"mean error: V_pc {o['e_pc_mean']:.3f} -> V_corrected {o['e_corrected_mean']:.3f} "
-              f"({o['improvement_pct']:+.0f} % improvement) over {o['n']} (prediction, observation) pairs")
+        print(
+            f"mean error: V_pc {o['e_pc_mean']:.3f} -> V_corrected {o['e_corrected_mean']:.3f} "
+            f"({o['improvement_pct']:+.0f} % improvement) over {o['n']} (prediction, observation) pairs"
+        )
         for r in ev.bands.itertuples():
-            print(f"  {r.band:6s} ({r.shift_from}-{r.shift_to} cells, n={r.n}): {r.e_pc_mean:.3f} -> "
-                  f"{r.e_corrected_mean:.3f}  Wilcoxon p = {r.p_value:.2g} {r.mark}")
+            print(
+                f"  {r.band:6s} ({r.shift_from}-{r.shift_to} cells, n={r.n}): {r.e_pc_mean:.3f} -> "
+                f"{r.e_corrected_mean:.3f}  Wilcoxon p = {r.p_value:.2g} {r.mark}"
+            )
     for p in ev.write(output or outdir):
         print(f"wrote {p}")
     return ev

@@ -8,26 +8,50 @@ DESCRIPTION = (
     "mode raw: pixel = cost 0..100, 255 = unknown), a ROS 2 bag of nav_msgs/OccupancyGrid (one topic per layer, "
     "/roughsense/<layer>) or of grid_map_msgs/GridMap (all layers, /roughsense/grid_map), or a table of cells "
     "(CSV / Parquet). Score layers (v_pc, v_imu, v_corrected) map to cost = 100 * value; other layers are scaled "
-    "over their min..max (written beside the data).")
+    "over their min..max (written beside the data)."
+)
 
 FORMAT_CHOICES = ("nav2", "gridmap-bag", "occupancy-bag", "csv", "parquet", "npz")
 
 
 def add_arguments(p):
     p.add_argument("costmap", metavar="COSTMAP", help="cost map .npz, or a run folder with costmap.npz")
-    p.add_argument("--format", "-f", required=True, metavar="FORMAT",
-                   help=f"output format: {', '.join(FORMAT_CHOICES)}")
-    p.add_argument("--layer", metavar="NAME",
-                   help="layer to export (nav2: default v_corrected, else v_pc; bags: only this layer)")
-    p.add_argument("--mode", default="raw", metavar="MODE",
-                   help="nav2 only: raw (default, exact costs), scale (PNG with alpha) or trinary (free/lethal)")
-    p.add_argument("--occupied-thresh", type=float, default=0.65, metavar="F",
-                   help="nav2 trinary: cost fraction at and above which a cell is lethal (default 0.65)")
-    p.add_argument("--free-thresh", type=float, default=0.25, metavar="F",
-                   help="nav2 trinary: cost fraction at and below which a cell is free (default 0.25)")
+    p.add_argument(
+        "--format", "-f", required=True, metavar="FORMAT", help=f"output format: {', '.join(FORMAT_CHOICES)}"
+    )
+    p.add_argument(
+        "--layer",
+        metavar="NAME",
+        help="layer to export (nav2: default v_corrected, else v_pc; bags: only this layer)",
+    )
+    p.add_argument(
+        "--mode",
+        default="raw",
+        metavar="MODE",
+        help="nav2 only: raw (default, exact costs), scale (PNG with alpha) or trinary (free/lethal)",
+    )
+    p.add_argument(
+        "--occupied-thresh",
+        type=float,
+        default=0.65,
+        metavar="F",
+        help="nav2 trinary: cost fraction at and above which a cell is lethal (default 0.65)",
+    )
+    p.add_argument(
+        "--free-thresh",
+        type=float,
+        default=0.25,
+        metavar="F",
+        help="nav2 trinary: cost fraction at and below which a cell is free (default 0.25)",
+    )
     p.add_argument("--storage", default="sqlite3", metavar="S", help="bags: sqlite3 (default) or mcap")
-    p.add_argument("-o", "--output", required=True, metavar="PATH",
-                   help="output: nav2 -> PATH.yaml + PATH.pgm; bags -> folder PATH; tables -> file PATH")
+    p.add_argument(
+        "-o",
+        "--output",
+        required=True,
+        metavar="PATH",
+        help="output: nav2 -> PATH.yaml + PATH.pgm; bags -> folder PATH; tables -> file PATH",
+    )
 
 
 def run(args) -> int:
@@ -36,7 +60,9 @@ def run(args) -> int:
     from roughsense.viz.scene3d import load_costmap_source
 
     if args.format not in FORMATS:
-        raise CostMapError(f"unknown export format '{args.format}' (expected one of {', '.join(FORMAT_CHOICES)})")
+        raise CostMapError(
+            f"unknown export format '{args.format}' (expected one of {', '.join(FORMAT_CHOICES)})"
+        )
     if args.storage not in ("sqlite3", "mcap"):
         raise CostMapError(f"unknown bag storage '{args.storage}' (expected sqlite3 or mcap)")
     src = load_costmap_source(args.costmap)

@@ -5,16 +5,21 @@ from __future__ import annotations
 from pathlib import Path
 
 HELP = "V_imu time series of an IMU CSV log (notch, norm, speed normalisation, window std)"
-DESCRIPTION = ("Score an IMU CSV log with the proprioceptive chain of the paper (notch per axis -> L2 norm -> "
-               "/ max(v, eps) -> std over k samples -> / imu_max, clipped) and write the time series (CSV), a figure "
-               "(raw norm, filtered norm, speed, score), the resolved config, and a proposed imu.imu_max. "
-               "Columns and units come from the config's imu_csv section (BorealTC: --config configs/borealtc.yaml).")
+DESCRIPTION = (
+    "Score an IMU CSV log with the proprioceptive chain of the paper (notch per axis -> L2 norm -> "
+    "/ max(v, eps) -> std over k samples -> / imu_max, clipped) and write the time series (CSV), a figure "
+    "(raw norm, filtered norm, speed, score), the resolved config, and a proposed imu.imu_max. "
+    "Columns and units come from the config's imu_csv section (BorealTC: --config configs/borealtc.yaml)."
+)
 
 
 def add_arguments(p):
     p.add_argument("imu", metavar="IMU.csv", help="IMU CSV log (time + three acceleration columns)")
-    p.add_argument("--speed", metavar="SPEED.csv",
-                   help="speed CSV log, interpolated to the IMU stamps (default: no speed normalisation, v = 1 m/s)")
+    p.add_argument(
+        "--speed",
+        metavar="SPEED.csv",
+        help="speed CSV log, interpolated to the IMU stamps (default: no speed normalisation, v = 1 m/s)",
+    )
     p.add_argument("--constant-speed", type=float, metavar="V", help="use this constant speed [m/s] instead")
     p.add_argument("--config", metavar="FILE", help="YAML file of config overrides")
     p.add_argument("-o", "--output", metavar="OUTDIR", default="roughsense-imu", help="output folder")
@@ -48,7 +53,9 @@ def run(args) -> int:
     stem = Path(args.imu).stem
     csv_path = out / f"{stem}_v_imu.csv"
     with atomic_path(csv_path) as tmp:
-        pd.DataFrame(scores.as_dict(), columns=list(ImuScores.FIELDS)).to_csv(tmp, index=False, float_format="%.9g")
+        pd.DataFrame(scores.as_dict(), columns=list(ImuScores.FIELDS)).to_csv(
+            tmp, index=False, float_format="%.9g"
+        )
     png_path = out / f"{stem}_v_imu.png"
     plot_imu_scores(scores, cfg.imu, title=f"{args.imu}", path=png_path)
     written = [csv_path, png_path, save_config(cfg, out / "config.yaml")]
@@ -57,17 +64,21 @@ def run(args) -> int:
     whole = observe_cell(scores.v_imu_raw, run_.speed, cfg.imu, 1, cfg.estimator.min_speed)
     finite = np.isfinite(scores.v_imu)
     if whole is not None:
-        print(f"V_imu_hat mean {whole.value_raw:.4g} 1/s over {whole.n_samples} moving samples "
-              f"(V_imu {whole.value:.3f}); V_imu median {np.nanmedian(scores.v_imu):.3f}, "
-              f"{100 * np.mean(scores.v_imu[finite] >= 1.0):.1f} % clipped at 1")
+        print(
+            f"V_imu_hat mean {whole.value_raw:.4g} 1/s over {whole.n_samples} moving samples "
+            f"(V_imu {whole.value:.3f}); V_imu median {np.nanmedian(scores.v_imu):.3f}, "
+            f"{100 * np.mean(scores.v_imu[finite] >= 1.0):.1f} % clipped at 1"
+        )
     try:
         pct = cfg.imu.imu_max_percentile
         prop = propose_imu_max(scores.v_imu_raw, pct, run_.speed, cfg.estimator.min_speed)
-        text = (f"# proposed by roughsense imu from {args.imu}: the {pct:g}th percentile of V_imu_hat over\n"
-                f"# {int((moving & np.isfinite(scores.v_imu_raw)).sum())} samples taken at >= "
-                f"{cfg.estimator.min_speed:g} m/s (gravity: {cfg.imu.gravity}). Use it if this run was on the\n"
-                "# roughest terrain the rover should still cross; load it after your other config.\n"
-                f"imu:\n  imu_max: {prop:.6g}\n")
+        text = (
+            f"# proposed by roughsense imu from {args.imu}: the {pct:g}th percentile of V_imu_hat over\n"
+            f"# {int((moving & np.isfinite(scores.v_imu_raw)).sum())} samples taken at >= "
+            f"{cfg.estimator.min_speed:g} m/s (gravity: {cfg.imu.gravity}). Use it if this run was on the\n"
+            "# roughest terrain the rover should still cross; load it after your other config.\n"
+            f"imu:\n  imu_max: {prop:.6g}\n"
+        )
         written.append(atomic_write_text(out / "imu_max.yaml", text))
         print(f"proposed imu.imu_max = {prop:.4g} 1/s (configured {cfg.imu.imu_max:g})")
     except ImuDataError as e:

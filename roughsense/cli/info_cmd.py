@@ -3,15 +3,20 @@
 from __future__ import annotations
 
 HELP = "list a bag's topics (type, message count, rate), its format and time range"
-DESCRIPTION = ("Print the format (ROS 1 .bag, ROS 2 sqlite3 or mcap), the bag-time range and every topic "
-               "with its message type, count and mean rate. With --check, also read the run as "
-               "'roughsense run' would (topics from the config) and list the problems found.")
+DESCRIPTION = (
+    "Print the format (ROS 1 .bag, ROS 2 sqlite3 or mcap), the bag-time range and every topic "
+    "with its message type, count and mean rate. With --check, also read the run as "
+    "'roughsense run' would (topics from the config) and list the problems found."
+)
 
 
 def add_arguments(p):
     p.add_argument("bag", metavar="BAG", help="ROS 1 .bag file, ROS 2 bag folder, .db3 or .mcap file")
-    p.add_argument("--check", action="store_true",
-                   help="also decode the configured topics and report problems (corrupt messages, time jumps, ...)")
+    p.add_argument(
+        "--check",
+        action="store_true",
+        help="also decode the configured topics and report problems (corrupt messages, time jumps, ...)",
+    )
     p.add_argument("--config", metavar="FILE", help="YAML file of overrides (topics, frames) used by --check")
     p.add_argument("--csv", metavar="FILE", help="also write the topics table as CSV")
 

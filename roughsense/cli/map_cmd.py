@@ -5,17 +5,24 @@ from __future__ import annotations
 from pathlib import Path
 
 HELP = "cost map V_pc of an exported point-cloud map (.ply, .pcd, .xyz, .pts, .npy)"
-DESCRIPTION = ("Bin the map into cells, fit a RANSAC plane per cell and write the RMSE-based vibration "
-               "prediction V_pc as .npz (all layers), .png (top-down) and .ply (coloured cell mesh), with the "
-               "resolved config beside them.")
+DESCRIPTION = (
+    "Bin the map into cells, fit a RANSAC plane per cell and write the RMSE-based vibration "
+    "prediction V_pc as .npz (all layers), .png (top-down) and .ply (coloured cell mesh), with the "
+    "resolved config beside them."
+)
 
 
 def add_arguments(p):
     p.add_argument("map", metavar="MAP", help="point-cloud file in the map frame")
     p.add_argument("--config", metavar="FILE", help="YAML file of config overrides")
     where = p.add_mutually_exclusive_group()
-    where.add_argument("--pose", nargs=3, type=float, metavar=("X", "Y", "Z"),
-                       help="rover position [m]: compute the local window around it (height cut relative to Z)")
+    where.add_argument(
+        "--pose",
+        nargs=3,
+        type=float,
+        metavar=("X", "Y", "Z"),
+        help="rover position [m]: compute the local window around it (height cut relative to Z)",
+    )
     where.add_argument("--whole", action="store_true", help="the whole map (default)")
     p.add_argument("--engine", choices=("batched", "open3d"), help="plane-fit engine (default: config)")
     p.add_argument("--layer", default="v_pc", help="layer drawn in the PNG and PLY (default v_pc)")
@@ -31,14 +38,21 @@ def run(args) -> int:
     res = map_cloud(args.map, cfg, pose=tuple(args.pose) if args.pose else None, engine=args.engine)
     stem = Path(args.map).stem
     cm = res.costmap
-    written = [cm.save(out / f"{stem}_costmap.npz"), save_config(cfg, out / "config.yaml"),
-               cm.save_png(out / f"{stem}_{args.layer}.png", args.layer)]
+    written = [
+        cm.save(out / f"{stem}_costmap.npz"),
+        save_config(cfg, out / "config.yaml"),
+        cm.save_png(out / f"{stem}_{args.layer}.png", args.layer),
+    ]
     written.append(cm.save_ply(out / f"{stem}_{args.layer}.ply", args.layer))
     s = res.summary()
-    print(f"{res.source}: {s['points']} points ({s['dropped']} dropped), {s['cells']} cells, "
-          f"{s['known']} known ({s['filled']} filled from coarse cells, {s['degenerate']} degenerate)")
+    print(
+        f"{res.source}: {s['points']} points ({s['dropped']} dropped), {s['cells']} cells, "
+        f"{s['known']} known ({s['filled']} filled from coarse cells, {s['degenerate']} degenerate)"
+    )
     if s["known"]:
-        print(f"V_pc min {s['min']:.3f}  median {s['median']:.3f}  max {s['max']:.3f}   time {s['seconds']:.2f} s")
+        print(
+            f"V_pc min {s['min']:.3f}  median {s['median']:.3f}  max {s['max']:.3f}   time {s['seconds']:.2f} s"
+        )
     for w in written:
         print(f"wrote {w}")
     return 0

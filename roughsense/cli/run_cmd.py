@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 HELP = "replay a ROS 1 / ROS 2 (sqlite3, mcap) bag: online RLS-corrected cost map, logs, timing"
-DESCRIPTION = ("Replay a bag holding the IMU, the accumulated SLAM cloud, the rover pose (TF or odometry) and its "
-               "speed through the online estimator, and write the global cost map (.npz, .png, .ply), the cell "
-               "table, the update and prediction logs, the per-block timing table and the resolved config. "
-               "Topics come from the config's bag: section. Ctrl-C or an error midway keeps the outputs of what "
-               "was processed, flagged partial.")
+DESCRIPTION = (
+    "Replay a bag holding the IMU, the accumulated SLAM cloud, the rover pose (TF or odometry) and its "
+    "speed through the online estimator, and write the global cost map (.npz, .png, .ply), the cell "
+    "table, the update and prediction logs, the per-block timing table and the resolved config. "
+    "Topics come from the config's bag: section. Ctrl-C or an error midway keeps the outputs of what "
+    "was processed, flagged partial."
+)
 
 
 def add_arguments(p):
@@ -43,11 +45,15 @@ def run(args) -> int:
 def print_report(res, outdir) -> None:
     s = res.summary()
     t = res.timing
-    print(f"{s['source']}: {s['updates']} updates in {s['seconds']:.1f} s; {s['cells_known']} cells known, "
-          f"{s['cells_observed']} observed; alpha = {s['alpha']:.3f}, beta = {s['beta']:.3f}"
-          + ("  [PARTIAL]" if s["partial"] else ""))
-    print("time per update [us]:  " + "   ".join(f"{r.block} {r.mean_us:,.0f}" for r in t.itertuples()
-                                                 if r.mean_us == r.mean_us))
+    print(
+        f"{s['source']}: {s['updates']} updates in {s['seconds']:.1f} s; {s['cells_known']} cells known, "
+        f"{s['cells_observed']} observed; alpha = {s['alpha']:.3f}, beta = {s['beta']:.3f}"
+        + ("  [PARTIAL]" if s["partial"] else "")
+    )
+    print(
+        "time per update [us]:  "
+        + "   ".join(f"{r.block} {r.mean_us:,.0f}" for r in t.itertuples() if r.mean_us == r.mean_us)
+    )
     if s["n_problems"]:
         print(f"{s['n_problems']} problem(s) found in the data (see summary.json), e.g.:")
         for p in s["problems"][:5]:

@@ -5,16 +5,22 @@ from __future__ import annotations
 from pathlib import Path
 
 HELP = "find rover-induced vibration lines (stationary vs moving IMU log) and write them as notch bands"
-DESCRIPTION = ("Welch spectra of a stationary recording (rover on foam, wheels turning in the air) and a moving "
-               "one (driving over rough ground) at the same speed command; lines present in both come from the "
-               "rover and are written as imu.notch_bands (a YAML config file), with a figure of both spectra "
-               "and the bands shaded, and a table of all peaks.")
+DESCRIPTION = (
+    "Welch spectra of a stationary recording (rover on foam, wheels turning in the air) and a moving "
+    "one (driving over rough ground) at the same speed command; lines present in both come from the "
+    "rover and are written as imu.notch_bands (a YAML config file), with a figure of both spectra "
+    "and the bands shaded, and a table of all peaks."
+)
 
 
 def add_arguments(p):
-    p.add_argument("--stationary", required=True, metavar="A.csv", help="IMU CSV log recorded with the rover lifted")
+    p.add_argument(
+        "--stationary", required=True, metavar="A.csv", help="IMU CSV log recorded with the rover lifted"
+    )
     p.add_argument("--moving", required=True, metavar="B.csv", help="IMU CSV log recorded while driving")
-    p.add_argument("--config", metavar="FILE", help="YAML file of config overrides (columns, sample rate, finder)")
+    p.add_argument(
+        "--config", metavar="FILE", help="YAML file of config overrides (columns, sample rate, finder)"
+    )
     p.add_argument("-o", "--output", metavar="OUTDIR", default="roughsense-spectrum", help="output folder")
 
 
@@ -36,28 +42,47 @@ def run(args) -> int:
     out = Path(args.output)
 
     shared_ids = {(id(s.stationary)) for s in res.shared} | {id(s.moving) for s in res.shared}
-    rows = [{"recording": name, "freq_hz": p.freq, "prominence_db": p.prominence_db, "width_hz": p.width_hz,
-             "level_db": p.level_db, "shared": id(p) in shared_ids}
-            for name, peaks in (("stationary", res.peaks_stationary), ("moving", res.peaks_moving)) for p in peaks]
+    rows = [
+        {
+            "recording": name,
+            "freq_hz": p.freq,
+            "prominence_db": p.prominence_db,
+            "width_hz": p.width_hz,
+            "level_db": p.level_db,
+            "shared": id(p) in shared_ids,
+        }
+        for name, peaks in (("stationary", res.peaks_stationary), ("moving", res.peaks_moving))
+        for p in peaks
+    ]
     table = out / "spectrum_peaks.csv"
     with atomic_path(table) as tmp:
-        pd.DataFrame(rows, columns=["recording", "freq_hz", "prominence_db", "width_hz", "level_db", "shared"]) \
-            .to_csv(tmp, index=False, float_format="%.4f")
-    header = (f"rover-induced lines found by roughsense spectrum\n"
-              f"stationary: {args.stationary}\nmoving: {args.moving}\n"
-              f"sample rate {cfg.imu.sample_rate:g} Hz, Welch segment {cfg.imu.spectrum_segment:g} s, "
-              f"prominence >= {cfg.imu.spectrum_prominence:g} dB, match within {cfg.imu.spectrum_tolerance:g} Hz\n"
-              + "".join(f"line {s.stationary.freq:.2f} Hz (stationary) / {s.moving.freq:.2f} Hz (moving), "
-                        f"prominence {s.stationary.prominence_db:.1f} / {s.moving.prominence_db:.1f} dB\n"
-                        for s in res.shared)
-              + ("no shared line: nothing to notch\n" if not res.shared else "")
-              + "load with: --config this_file.yaml (or copy the imu: notch_bands key into your config)")
+        pd.DataFrame(
+            rows, columns=["recording", "freq_hz", "prominence_db", "width_hz", "level_db", "shared"]
+        ).to_csv(tmp, index=False, float_format="%.4f")
+    header = (
+        f"rover-induced lines found by roughsense spectrum\n"
+        f"stationary: {args.stationary}\nmoving: {args.moving}\n"
+        f"sample rate {cfg.imu.sample_rate:g} Hz, Welch segment {cfg.imu.spectrum_segment:g} s, "
+        f"prominence >= {cfg.imu.spectrum_prominence:g} dB, match within {cfg.imu.spectrum_tolerance:g} Hz\n"
+        + "".join(
+            f"line {s.stationary.freq:.2f} Hz (stationary) / {s.moving.freq:.2f} Hz (moving), "
+            f"prominence {s.stationary.prominence_db:.1f} / {s.moving.prominence_db:.1f} dB\n"
+            for s in res.shared
+        )
+        + ("no shared line: nothing to notch\n" if not res.shared else "")
+        + "load with: --config this_file.yaml (or copy the imu: notch_bands key into your config)"
+    )
     yaml_path = atomic_write_text(out / "notch_bands.yaml", bands_yaml(res.bands, header))
     fig_path = out / "spectrum.png"
-    plot_spectra(res, title=f"stationary {Path(args.stationary).name} vs moving {Path(args.moving).name}",
-                 path=fig_path)
+    plot_spectra(
+        res,
+        title=f"stationary {Path(args.stationary).name} vs moving {Path(args.moving).name}",
+        path=fig_path,
+    )
     written = [yaml_path, fig_path, table, save_config(cfg, out / "config.yaml")]
-    print(f"peaks: {len(res.peaks_stationary)} stationary, {len(res.peaks_moving)} moving, {len(res.shared)} shared")
+    print(
+        f"peaks: {len(res.peaks_stationary)} stationary, {len(res.peaks_moving)} moving, {len(res.shared)} shared"
+    )
     print("notch bands [centre, width] Hz: " + (", ".join(f"[{c:g}, {w:g}]" for c, w in res.bands) or "none"))
     for w in written:
         print(f"wrote {w}")

@@ -7,20 +7,37 @@ DESCRIPTION = (
     "Show the terrain coloured by a layer (the cost map's cell planes, or the map cloud with --cloud), the driven "
     "trajectory and the observed cells, with a legend. In the window, keys 1-4 switch V_pc / V_imu / V_corrected / "
     "status, N cycles through every layer, T / O toggle the path / observed cells, V toggles top-down, Q quits. "
-    "--png renders the same scene offscreen (no display needed).")
+    "--png renders the same scene offscreen (no display needed)."
+)
 
 
 def add_arguments(p):
-    p.add_argument("source", metavar="OUTDIR|COSTMAP",
-                   help="a run folder (costmap.npz, trajectory.csv) or a cost map .npz")
-    p.add_argument("--layer", metavar="NAME",
-                   help="layer to colour by (v_pc, v_imu, v_corrected, status, z, ...; default v_corrected, else v_pc)")
-    p.add_argument("--cloud", metavar="MAP", help="point-cloud map (.ply, .pcd, ...) to draw instead of the cell planes")
+    p.add_argument(
+        "source",
+        metavar="OUTDIR|COSTMAP",
+        help="a run folder (costmap.npz, trajectory.csv) or a cost map .npz",
+    )
+    p.add_argument(
+        "--layer",
+        metavar="NAME",
+        help="layer to colour by (v_pc, v_imu, v_corrected, status, z, ...; default v_corrected, else v_pc)",
+    )
+    p.add_argument(
+        "--cloud", metavar="MAP", help="point-cloud map (.ply, .pcd, ...) to draw instead of the cell planes"
+    )
     p.add_argument("--png", metavar="FILE", help="render offscreen to this PNG instead of opening a window")
-    p.add_argument("--camera", choices=("oblique", "top"), default="oblique",
-                   help="PNG camera: oblique 3D view (default) or top-down")
-    p.add_argument("--width", type=int, default=1280, metavar="PX", help="image / window width (default 1280)")
-    p.add_argument("--height", type=int, default=960, metavar="PX", help="image / window height (default 960)")
+    p.add_argument(
+        "--camera",
+        choices=("oblique", "top"),
+        default="oblique",
+        help="PNG camera: oblique 3D view (default) or top-down",
+    )
+    p.add_argument(
+        "--width", type=int, default=1280, metavar="PX", help="image / window width (default 1280)"
+    )
+    p.add_argument(
+        "--height", type=int, default=960, metavar="PX", help="image / window height (default 960)"
+    )
     p.add_argument("--no-legend", action="store_true", help="PNG without the legend strip")
 
 
@@ -30,7 +47,9 @@ def run(args) -> int:
     src = load_costmap_source(args.source)
     scene = Scene.from_source(src, layer=args.layer, cloud=args.cloud)
     if args.png:
-        out = render_png(scene, args.png, args.width, args.height, camera=args.camera, legend=not args.no_legend)
+        out = render_png(
+            scene, args.png, args.width, args.height, camera=args.camera, legend=not args.no_legend
+        )
         print(f"{src.costmap_path}: layer {scene.view}; wrote {out}")
         return 0
     show_window(scene, args.width, args.height, title=f"RoughSense - {src.costmap_path}")

@@ -34,12 +34,15 @@ class CellCloud:
         kx0, ky0, kx1, ky1, finite = K.key_bounds(pts, self.resolution)
         if not finite:
             bad = int((~np.isfinite(pts).all(axis=1)).sum())
-            raise PointCloudError(f"{bad} of {pts.shape[0]} points have a NaN or infinite coordinate: "
-                                  "expected finite x, y, z [m] (drop them when reading the cloud)")
+            raise PointCloudError(
+                f"{bad} of {pts.shape[0]} points have a NaN or infinite coordinate: "
+                "expected finite x, y, z [m] (drop them when reading the cloud)"
+            )
         self.geometry = GridGeometry.from_keys(kx0, ky0, kx1, ky1, self.resolution, frame)
         lin = np.empty(pts.shape[0], np.int32 if self.geometry.size < 2**31 - 1 else np.int64)
-        self.points, self.starts = K.bin_points(pts, self.resolution, kx0, ky0, self.geometry.nx,
-                                                self.geometry.ny, lin)
+        self.points, self.starts = K.bin_points(
+            pts, self.resolution, kx0, ky0, self.geometry.nx, self.geometry.ny, lin
+        )
 
     def signatures(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Per cell of ``self.geometry`` (flat, row-major): (signature uint64, zmin, zmax) [m].

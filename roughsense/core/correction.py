@@ -15,8 +15,9 @@ from __future__ import annotations
 import numpy as np
 
 
-def apply_correction(v_pc: np.ndarray, alpha: float, beta: float, out: np.ndarray | None = None,
-                     clip: bool = True) -> np.ndarray:
+def apply_correction(
+    v_pc: np.ndarray, alpha: float, beta: float, out: np.ndarray | None = None, clip: bool = True
+) -> np.ndarray:
     """``out = alpha * v_pc + beta``, clipped to [0, 1] if ``clip``; returns ``out``.
 
     ``out`` (optional) must have the shape of ``v_pc`` and a floating dtype; it may be ``v_pc``

@@ -53,7 +53,9 @@ class CostMap:
         try:
             return self.layers[name]
         except KeyError:
-            raise CostMapError(f"cost map has no layer '{name}' (layers: {', '.join(self.layers) or 'none'})") from None
+            raise CostMapError(
+                f"cost map has no layer '{name}' (layers: {', '.join(self.layers) or 'none'})"
+            ) from None
 
     def __setitem__(self, name: str, arr) -> None:
         self.layers[name] = self._check(name, arr)
@@ -67,7 +69,9 @@ class CostMap:
 
     @classmethod
     def empty(cls, geometry: GridGeometry, names, meta: dict | None = None) -> CostMap:
-        return cls(geometry, {n: np.full(geometry.shape, np.nan, np.float32) for n in names}, dict(meta or {}))
+        return cls(
+            geometry, {n: np.full(geometry.shape, np.nan, np.float32) for n in names}, dict(meta or {})
+        )
 
     def known(self, layer: str = "v_pc") -> np.ndarray:
         return np.isfinite(self[layer])
@@ -101,10 +105,12 @@ class CostMap:
             g = self.geometry.union(local.geometry) if self.geometry.size else local.geometry
             if margin_cells:
                 m = margin_cells
-                g = GridGeometry(g.resolution, (g.index0[0] - m, g.index0[1] - m), (g.ny + 2 * m, g.nx + 2 * m), g.frame)
+                g = GridGeometry(
+                    g.resolution, (g.index0[0] - m, g.index0[1] - m), (g.ny + 2 * m, g.nx + 2 * m), g.frame
+                )
             target = self.expanded(g)
         rs, cs = target.geometry.slices_of(local.geometry)
-        for n in (layers or local.names):
+        for n in layers or local.names:
             src = local[n]
             if n not in target.layers:
                 target.layers[n] = np.full(target.geometry.shape, np.nan, np.float32)
@@ -131,8 +137,14 @@ class CostMap:
         kx, ky = self.geometry.keys()
         xc, yc = self.geometry.centers()
         rr, cc = np.indices(self.geometry.shape)
-        data = {"row": rr.ravel(), "col": cc.ravel(), "kx": kx.ravel(), "ky": ky.ravel(), "x": xc.ravel(),
-                "y": yc.ravel()}
+        data = {
+            "row": rr.ravel(),
+            "col": cc.ravel(),
+            "kx": kx.ravel(),
+            "ky": ky.ravel(),
+            "x": xc.ravel(),
+            "y": yc.ravel(),
+        }
         data.update({n: a.ravel() for n, a in self.layers.items()})
         df = pd.DataFrame(data)
         if known_only:
@@ -145,8 +157,13 @@ class CostMap:
         p = Path(path)
         if p.suffix != ".npz":
             p = p.with_suffix(".npz")
-        header = {"format": "roughsense-costmap", "version": FORMAT_VERSION, "geometry": self.geometry.to_dict(),
-                  "layers": self.names, "meta": _jsonable(self.meta)}
+        header = {
+            "format": "roughsense-costmap",
+            "version": FORMAT_VERSION,
+            "geometry": self.geometry.to_dict(),
+            "layers": self.names,
+            "meta": _jsonable(self.meta),
+        }
         arrays = {f"layer__{n}": a for n, a in self.layers.items()}
         with atomic_path(p) as tmp:
             with open(tmp, "wb") as fh:

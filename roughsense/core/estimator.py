@@ -34,8 +34,22 @@ from roughsense.core.records import CloudMap, ImuBatch, ImuSample, Pose, Speed
 from roughsense.core.rls import Rls
 from roughsense.core.vibration import ImuScorer, observe_cell
 
-GLOBAL_LAYERS = ("v_pc", "v_pc_raw", "v_imu", "v_imu_raw", "v_corrected", "observed", "n_points", "z",
-                 "slope_deg", "inlier_ratio", "filled", "n_samples", "alpha", "beta")
+GLOBAL_LAYERS = (
+    "v_pc",
+    "v_pc_raw",
+    "v_imu",
+    "v_imu_raw",
+    "v_corrected",
+    "observed",
+    "n_points",
+    "z",
+    "slope_deg",
+    "inlier_ratio",
+    "filled",
+    "n_samples",
+    "alpha",
+    "beta",
+)
 BLOCKS = ("prediction", "observation", "correction", "map_update")
 
 
@@ -48,13 +62,13 @@ class UpdateRecord:
     x: float
     y: float
     z: float
-    kx: int                 # cell just entered
+    kx: int  # cell just entered
     ky: int
-    left_kx: int | None     # cell just left (observed), None at the first update
+    left_kx: int | None  # cell just left (observed), None at the first update
     left_ky: int | None
-    v_pc: float             # V_pc of the cell left, as predicted before it was observed
+    v_pc: float  # V_pc of the cell left, as predicted before it was observed
     v_corrected_prior: float  # its corrected prediction before the RLS update
-    v_imu: float            # its observation (normalised), NaN if not observed
+    v_imu: float  # its observation (normalised), NaN if not observed
     v_imu_raw: float
     n_samples: int
     rls_reason: str
@@ -71,9 +85,31 @@ class UpdateRecord:
     pred_v_corrected: np.ndarray = field(default_factory=lambda: np.zeros(0, np.float32))
 
     def row(self) -> dict:
-        d = {k: getattr(self, k) for k in ("index", "t", "x", "y", "z", "kx", "ky", "left_kx", "left_ky", "v_pc",
-                                           "v_corrected_prior", "v_imu", "v_imu_raw", "n_samples", "rls_reason",
-                                           "alpha", "beta", "p00", "p01", "p11")}
+        d = {
+            k: getattr(self, k)
+            for k in (
+                "index",
+                "t",
+                "x",
+                "y",
+                "z",
+                "kx",
+                "ky",
+                "left_kx",
+                "left_ky",
+                "v_pc",
+                "v_corrected_prior",
+                "v_imu",
+                "v_imu_raw",
+                "n_samples",
+                "rls_reason",
+                "alpha",
+                "beta",
+                "p00",
+                "p01",
+                "p11",
+            )
+        }
         for b in BLOCKS:
             d[f"{b}_us"] = self.timing_us.get(b, float("nan"))
         return d
@@ -134,8 +170,10 @@ class Estimator:
         keep = t > self._last_imu_t
         if not keep.all():
             self.counts["imu_dropped"] += int((~keep).sum())
-            self._problem(f"{int((~keep).sum())} IMU sample(s) at or before t = {self._last_imu_t:.3f} s dropped "
-                          "(out of order or duplicated)")
+            self._problem(
+                f"{int((~keep).sum())} IMU sample(s) at or before t = {self._last_imu_t:.3f} s dropped "
+                "(out of order or duplicated)"
+            )
             t, acc = t[keep], acc[keep]
             if t.size == 0:
                 return
@@ -213,13 +251,27 @@ class Estimator:
         t0 = time.perf_counter()
         if local is not None:
             lay = local.layers()
-            lm = CostMap(local.geometry, {k: lay[k] for k in ("v_pc", "v_pc_raw", "n_points", "z", "slope_deg",
-                                                              "inlier_ratio", "filled")})
+            lm = CostMap(
+                local.geometry,
+                {
+                    k: lay[k]
+                    for k in ("v_pc", "v_pc_raw", "n_points", "z", "slope_deg", "inlier_ratio", "filled")
+                },
+            )
             cm = cm.merge(lm, margin_cells=4 * int(round(cfg.grid.window / res)))
         if obs is not None:  # alpha, beta: the parameters right after this cell's observation
-            cm = _set_cell(cm, left, {"v_imu": obs.value, "v_imu_raw": obs.value_raw, "observed": 1.0,
-                                      "n_samples": float(obs.n_samples), "alpha": self.rls.alpha,
-                                      "beta": self.rls.beta})
+            cm = _set_cell(
+                cm,
+                left,
+                {
+                    "v_imu": obs.value,
+                    "v_imu_raw": obs.value_raw,
+                    "observed": 1.0,
+                    "n_samples": float(obs.n_samples),
+                    "alpha": self.rls.alpha,
+                    "beta": self.rls.beta,
+                },
+            )
         self.costmap = cm
         tm["map_update"] = (time.perf_counter() - t0) * 1e6
         # the correction applied to every known cell (timed with the correction block)
@@ -244,14 +296,32 @@ class Estimator:
         known = np.isfinite(vp)
         rr, cc = np.nonzero(known)
         return UpdateRecord(
-            index=len(self.updates), t=pose.t, x=pose.x, y=pose.y, z=pose.z, kx=kx, ky=ky,
-            left_kx=None if left is None else left[0], left_ky=None if left is None else left[1],
-            v_pc=v_pc_left, v_corrected_prior=v_corr_prior,
-            v_imu=float("nan") if obs is None else obs.value, v_imu_raw=float("nan") if obs is None else obs.value_raw,
-            n_samples=0 if obs is None else obs.n_samples, rls_reason=reason, alpha=self.rls.alpha, beta=self.rls.beta,
-            p00=float(P[0, 0]), p01=float(P[0, 1]), p11=float(P[1, 1]), timing_us=tm,
-            pred_kx=(cc + cols.start + g.index0[0]).astype(np.int64), pred_ky=(rr + rows.start + g.index0[1]).astype(np.int64),
-            pred_v_pc=vp[known].copy(), pred_v_corrected=vc[known].copy())
+            index=len(self.updates),
+            t=pose.t,
+            x=pose.x,
+            y=pose.y,
+            z=pose.z,
+            kx=kx,
+            ky=ky,
+            left_kx=None if left is None else left[0],
+            left_ky=None if left is None else left[1],
+            v_pc=v_pc_left,
+            v_corrected_prior=v_corr_prior,
+            v_imu=float("nan") if obs is None else obs.value,
+            v_imu_raw=float("nan") if obs is None else obs.value_raw,
+            n_samples=0 if obs is None else obs.n_samples,
+            rls_reason=reason,
+            alpha=self.rls.alpha,
+            beta=self.rls.beta,
+            p00=float(P[0, 0]),
+            p01=float(P[0, 1]),
+            p11=float(P[1, 1]),
+            timing_us=tm,
+            pred_kx=(cc + cols.start + g.index0[0]).astype(np.int64),
+            pred_ky=(rr + rows.start + g.index0[1]).astype(np.int64),
+            pred_v_pc=vp[known].copy(),
+            pred_v_corrected=vc[known].copy(),
+        )
 
     # -- tables ----------------------------------------------------------------------------
     def update_table(self):
@@ -266,14 +336,16 @@ class Estimator:
         if not self.updates:
             return pd.DataFrame(columns=["update", "t", "kx", "ky", "v_pc", "v_corrected"])
         n = [u.pred_kx.size for u in self.updates]
-        return pd.DataFrame({
-            "update": np.repeat([u.index for u in self.updates], n),
-            "t": np.repeat([u.t for u in self.updates], n),
-            "kx": np.concatenate([u.pred_kx for u in self.updates]),
-            "ky": np.concatenate([u.pred_ky for u in self.updates]),
-            "v_pc": np.concatenate([u.pred_v_pc for u in self.updates]),
-            "v_corrected": np.concatenate([u.pred_v_corrected for u in self.updates]),
-        })
+        return pd.DataFrame(
+            {
+                "update": np.repeat([u.index for u in self.updates], n),
+                "t": np.repeat([u.t for u in self.updates], n),
+                "kx": np.concatenate([u.pred_kx for u in self.updates]),
+                "ky": np.concatenate([u.pred_ky for u in self.updates]),
+                "v_pc": np.concatenate([u.pred_v_pc for u in self.updates]),
+                "v_corrected": np.concatenate([u.pred_v_corrected for u in self.updates]),
+            }
+        )
 
     def trajectory_table(self):
         import pandas as pd
@@ -289,13 +361,27 @@ class Estimator:
         for b in BLOCKS:
             v = np.array([u.timing_us.get(b, np.nan) for u in upd], float)
             v = v[np.isfinite(v)]
-            rows.append({"block": b, "n": int(v.size), "mean_us": float(v.mean()) if v.size else np.nan,
-                         "std_us": float(v.std()) if v.size else np.nan,
-                         "median_us": float(np.median(v)) if v.size else np.nan,
-                         "p95_us": float(np.percentile(v, 95)) if v.size else np.nan})
+            rows.append(
+                {
+                    "block": b,
+                    "n": int(v.size),
+                    "mean_us": float(v.mean()) if v.size else np.nan,
+                    "std_us": float(v.std()) if v.size else np.nan,
+                    "median_us": float(np.median(v)) if v.size else np.nan,
+                    "p95_us": float(np.percentile(v, 95)) if v.size else np.nan,
+                }
+            )
         tot = sum(r["mean_us"] for r in rows if np.isfinite(r["mean_us"]))
-        rows.append({"block": "total", "n": len(upd), "mean_us": tot, "std_us": np.nan, "median_us": np.nan,
-                     "p95_us": np.nan})
+        rows.append(
+            {
+                "block": "total",
+                "n": len(upd),
+                "mean_us": tot,
+                "std_us": np.nan,
+                "median_us": np.nan,
+                "p95_us": np.nan,
+            }
+        )
         return pd.DataFrame(rows)
 
 

@@ -50,8 +50,9 @@ class GridGeometry:
 
     # -- construction -----------------------------------------------------------------------
     @classmethod
-    def from_keys(cls, kx_min: int, ky_min: int, kx_max: int, ky_max: int, resolution: float,
-                  frame: str = "map") -> GridGeometry:
+    def from_keys(
+        cls, kx_min: int, ky_min: int, kx_max: int, ky_max: int, resolution: float, frame: str = "map"
+    ) -> GridGeometry:
         """The grid spanning keys [kx_min, kx_max] x [ky_min, ky_max] (inclusive)."""
         return cls(resolution, (kx_min, ky_min), (ky_max - ky_min + 1, kx_max - kx_min + 1), frame)
 
@@ -62,7 +63,9 @@ class GridGeometry:
         return cls.from_keys(int(kx.min()), int(ky.min()), int(kx.max()), int(ky.max()), resolution, frame)
 
     @classmethod
-    def window_around(cls, x: float, y: float, resolution: float, window: float, frame: str = "map") -> GridGeometry:
+    def window_around(
+        cls, x: float, y: float, resolution: float, window: float, frame: str = "map"
+    ) -> GridGeometry:
         """The local window centred on the cell holding (x, y): (2h+1)^2 cells, h = window_cells()."""
         h = window_cells(window, resolution)
         kxa, kya = cell_keys(np.array([x]), np.array([y]), resolution)
@@ -126,9 +129,12 @@ class GridGeometry:
         return GridGeometry.from_keys(kx0, ky0, kx1, ky1, self.resolution, self.frame)
 
     def contains_grid(self, other: GridGeometry) -> bool:
-        return (other.index0[0] >= self.index0[0] and other.index0[1] >= self.index0[1]
-                and other.index0[0] + other.nx <= self.index0[0] + self.nx
-                and other.index0[1] + other.ny <= self.index0[1] + self.ny)
+        return (
+            other.index0[0] >= self.index0[0]
+            and other.index0[1] >= self.index0[1]
+            and other.index0[0] + other.nx <= self.index0[0] + self.nx
+            and other.index0[1] + other.ny <= self.index0[1] + self.ny
+        )
 
     def slices_of(self, other: GridGeometry) -> tuple[slice, slice]:
         """(rows, cols) slices of this grid's arrays covered by ``other`` (must be contained)."""
@@ -144,8 +150,13 @@ class GridGeometry:
             raise ValueError(f"grids of different resolution: {self.resolution} m and {other.resolution} m")
 
     def to_dict(self) -> dict:
-        return {"resolution": self.resolution, "index0": list(self.index0), "shape": list(self.shape),
-                "frame": self.frame, "origin": list(self.origin)}
+        return {
+            "resolution": self.resolution,
+            "index0": list(self.index0),
+            "shape": list(self.shape),
+            "frame": self.frame,
+            "origin": list(self.origin),
+        }
 
     @classmethod
     def from_dict(cls, d: dict) -> GridGeometry:

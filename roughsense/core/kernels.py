@@ -341,26 +341,86 @@ def fit_one(buf, n, kx, ky, seed, iters, thr, score_points, min_points, refine, 
 
 @njit(cache=True)
 def empty_fits(C):
-    return (np.full(C, np.nan), np.zeros(C, np.int64), np.full(C, np.nan), np.full((C, 3), np.nan),
-            np.full(C, np.nan), np.zeros(C, np.int8))
+    return (
+        np.full(C, np.nan),
+        np.zeros(C, np.int64),
+        np.full(C, np.nan),
+        np.full((C, 3), np.nan),
+        np.full(C, np.nan),
+        np.zeros(C, np.int8),
+    )
 
 
 @njit(cache=True)
-def fit_cells(pts, rstart, rbeg, rend, kxs, kys, zref, cell_min_mode, cut, seed, iters, thr, score_points,
-              min_points, refine, res):
+def fit_cells(
+    pts,
+    rstart,
+    rbeg,
+    rend,
+    kxs,
+    kys,
+    zref,
+    cell_min_mode,
+    cut,
+    seed,
+    iters,
+    thr,
+    score_points,
+    min_points,
+    refine,
+    res,
+):
     """Batched engine over all cells: returns (rmse, npts, inlier_ratio, normal[C,3], zc, status).
 
     ``zc`` is the height [m] of the fitted plane at the cell centre (world frame)."""
     C = rstart.shape[0] - 1
     out = empty_fits(C)
-    _fit_range(pts, rstart, rbeg, rend, kxs, kys, zref, cell_min_mode, cut, seed, iters, thr, score_points,
-               min_points, refine, res, out, 0, C)
+    _fit_range(
+        pts,
+        rstart,
+        rbeg,
+        rend,
+        kxs,
+        kys,
+        zref,
+        cell_min_mode,
+        cut,
+        seed,
+        iters,
+        thr,
+        score_points,
+        min_points,
+        refine,
+        res,
+        out,
+        0,
+        C,
+    )
     return out
 
 
 @njit(cache=True)
-def _fit_range(pts, rstart, rbeg, rend, kxs, kys, zref, cell_min_mode, cut, seed, iters, thr, score_points,
-               min_points, refine, res, out, a, b):
+def _fit_range(
+    pts,
+    rstart,
+    rbeg,
+    rend,
+    kxs,
+    kys,
+    zref,
+    cell_min_mode,
+    cut,
+    seed,
+    iters,
+    thr,
+    score_points,
+    min_points,
+    refine,
+    res,
+    out,
+    a,
+    b,
+):
     """Fit cells a..b-1 into ``out`` with buffers of their own (one chunk of the batched engine)."""
     maxn = 0
     for c in range(a, b):
@@ -377,8 +437,25 @@ def _fit_range(pts, rstart, rbeg, rend, kxs, kys, zref, cell_min_mode, cut, seed
 
 
 @njit(cache=True, parallel=True)
-def fit_cells_parallel(pts, rstart, rbeg, rend, kxs, kys, zref, cell_min_mode, cut, seed, iters, thr, score_points,
-                       min_points, refine, res, nchunks):
+def fit_cells_parallel(
+    pts,
+    rstart,
+    rbeg,
+    rend,
+    kxs,
+    kys,
+    zref,
+    cell_min_mode,
+    cut,
+    seed,
+    iters,
+    thr,
+    score_points,
+    min_points,
+    refine,
+    res,
+    nchunks,
+):
     """:func:`fit_cells` on several threads: the cells are cut into ``nchunks`` contiguous
     chunks, each with its own buffers. Every cell is still computed by :func:`fit_one` with its
     own generator, so the result is bit-identical to the serial kernel."""
@@ -389,8 +466,27 @@ def fit_cells_parallel(pts, rstart, rbeg, rend, kxs, kys, zref, cell_min_mode, c
     for j in range(nch + 1):
         bounds[j] = (C * j) // nch
     for j in prange(nch):
-        _fit_range(pts, rstart, rbeg, rend, kxs, kys, zref, cell_min_mode, cut, seed, iters, thr, score_points,
-                   min_points, refine, res, out, bounds[j], bounds[j + 1])
+        _fit_range(
+            pts,
+            rstart,
+            rbeg,
+            rend,
+            kxs,
+            kys,
+            zref,
+            cell_min_mode,
+            cut,
+            seed,
+            iters,
+            thr,
+            score_points,
+            min_points,
+            refine,
+            res,
+            out,
+            bounds[j],
+            bounds[j + 1],
+        )
     return out
 
 
@@ -547,8 +643,34 @@ def _copy_row(src, i, dst, j):
 
 
 @njit(cache=True)
-def window_fits(pts, starts, g0, sig, zlo, zhi, w0, zr, cut, seed, iters, thr, score_points, min_points,
-                refine, res, factor, fill, csig, cnsel, cout, ccsig, ccnsel, ccout, buf, sub):
+def window_fits(
+    pts,
+    starts,
+    g0,
+    sig,
+    zlo,
+    zhi,
+    w0,
+    zr,
+    cut,
+    seed,
+    iters,
+    thr,
+    score_points,
+    min_points,
+    refine,
+    res,
+    factor,
+    fill,
+    csig,
+    cnsel,
+    cout,
+    ccsig,
+    ccnsel,
+    ccout,
+    buf,
+    sub,
+):
     """Fits of the window cells ``w0 = (kx0, ky0, nx, ny)`` of a cloud binned over the rectangle
     ``g0 = (kx0, ky0, nx, ny)``, with the height cut ``z <= zr + cut``, reusing cached fits.
 
@@ -592,7 +714,9 @@ def window_fits(pts, starts, g0, sig, zlo, zhi, w0, zr, cut, seed, iters, thr, s
                 rb[0] = b
                 re[0] = e
                 m, buf = _gather(pts, rb, re, 1, zlim, buf)
-                fit_one(buf, m, kx, ky, seed, iters, thr, score_points, min_points, refine, res, sub, cout, lin)
+                fit_one(
+                    buf, m, kx, ky, seed, iters, thr, score_points, min_points, refine, res, sub, cout, lin
+                )
                 csig[lin] = sig[lin]
                 cnsel[lin] = n
             _copy_row(cout, lin, out, w)
@@ -639,8 +763,22 @@ def window_fits(pts, starts, g0, sig, zlo, zhi, w0, zr, cut, seed, iters, thr, s
         else:
             misses += 1
             m, buf = _gather(pts, rb, re, nr, zlim, buf)
-            fit_one(buf, m, ckx, cky, seed, iters, thr, score_points, min_points, refine, res * factor, sub,
-                    ccout, clin)
+            fit_one(
+                buf,
+                m,
+                ckx,
+                cky,
+                seed,
+                iters,
+                thr,
+                score_points,
+                min_points,
+                refine,
+                res * factor,
+                sub,
+                ccout,
+                clin,
+            )
             ccsig[clin] = h
             ccnsel[clin] = n
         if ccout[5][clin] == OK:

@@ -57,15 +57,38 @@ class FitCache:
     def clear(self) -> None:
         self._d.clear()
 
-    def fits(self, fit, cloud: CellCloud, ranges, zref: float, cell_min_mode: bool, cfg: Config,
-             tag: int = 0, resolution: float | None = None) -> CellFits:
+    def fits(
+        self,
+        fit,
+        cloud: CellCloud,
+        ranges,
+        zref: float,
+        cell_min_mode: bool,
+        cfg: Config,
+        tag: int = 0,
+        resolution: float | None = None,
+    ) -> CellFits:
         rstart, rbeg, rend, kx, ky = ranges
         C = rstart.shape[0] - 1
         zr = np.full(C, zref)
-        hashes = K.cell_hashes(cloud.points.view(np.uint64), rstart, rbeg, rend, cloud.points[:, 2], zr,
-                               cell_min_mode, cfg.grid.height_cut)
-        out = CellFits(np.empty(C), np.empty(C, np.int64), np.empty(C), np.empty((C, 3)), np.empty(C),
-                       np.empty(C, np.int8))
+        hashes = K.cell_hashes(
+            cloud.points.view(np.uint64),
+            rstart,
+            rbeg,
+            rend,
+            cloud.points[:, 2],
+            zr,
+            cell_min_mode,
+            cfg.grid.height_cut,
+        )
+        out = CellFits(
+            np.empty(C),
+            np.empty(C, np.int64),
+            np.empty(C),
+            np.empty((C, 3)),
+            np.empty(C),
+            np.empty(C, np.int8),
+        )
         miss = []
         d = self._d
         hl = hashes.tolist()
@@ -94,11 +117,24 @@ class FitCache:
                 raise ValueError("ranges with unequal counts per cell")
             f = fit(cloud, sub, zr[m], cell_min_mode, cfg, resolution=resolution)
             for j, c in enumerate(miss):
-                out.rmse[c], out.n_points[c], out.inlier_ratio[c] = f.rmse[j], f.n_points[j], f.inlier_ratio[j]
+                out.rmse[c], out.n_points[c], out.inlier_ratio[c] = (
+                    f.rmse[j],
+                    f.n_points[j],
+                    f.inlier_ratio[j],
+                )
                 out.normal[c] = f.normal[j]
                 out.z[c], out.status[c] = f.z[j], f.status[j]
-                d[(tag, kxl[c], kyl[c])] = (hl[c], (float(f.rmse[j]), int(f.n_points[j]), float(f.inlier_ratio[j]),
-                                                    f.normal[j].copy(), float(f.z[j]), int(f.status[j])))
+                d[(tag, kxl[c], kyl[c])] = (
+                    hl[c],
+                    (
+                        float(f.rmse[j]),
+                        int(f.n_points[j]),
+                        float(f.inlier_ratio[j]),
+                        f.normal[j].copy(),
+                        float(f.z[j]),
+                        int(f.status[j]),
+                    ),
+                )
         return out
 
 
@@ -184,7 +220,9 @@ class LocalPredictor:
         g = self.cfg.grid
         if isinstance(points, CellCloud):
             if not math.isclose(points.resolution, g.resolution, rel_tol=1e-12):
-                raise ValueError(f"CellCloud resolution {points.resolution} m != grid.resolution {g.resolution} m")
+                raise ValueError(
+                    f"CellCloud resolution {points.resolution} m != grid.resolution {g.resolution} m"
+                )
             self.cloud = points
         else:
             self.cloud = CellCloud(points, g.resolution, g.frame)
@@ -195,7 +233,9 @@ class LocalPredictor:
             self.cache.rebase((geo.index0[0], geo.index0[1], geo.nx, geo.ny))
         return self.cloud
 
-    def predict(self, x: float, y: float, z: float, geometry: GridGeometry | None = None) -> RoughnessResult | None:
+    def predict(
+        self, x: float, y: float, z: float, geometry: GridGeometry | None = None
+    ) -> RoughnessResult | None:
         """The window around (x, y) with the height cut above z; None before any map arrived."""
         if self.cloud is None or len(self.cloud) == 0:
             return None
@@ -217,11 +257,33 @@ class LocalPredictor:
         c = self.cache
         sig, zlo, zhi = self._sig
         out, filled, hits, misses, self._buf = K.window_fits(
-            self.cloud.points, self.cloud.starts, c.g0, sig, zlo, zhi,
-            (geom.index0[0], geom.index0[1], geom.nx, geom.ny), float(z), g.height_cut, rc.seed, rc.iterations,
-            rc.inlier_threshold, rc.score_points, g.min_points, rc.refine, self.cloud.resolution, g.coarse_factor,
-            g.fill_from_coarse, c.fine[0], c.fine[1], c.fine[2], c.coarse[0], c.coarse[1], c.coarse[2],
-            self._buf, self._sub)
+            self.cloud.points,
+            self.cloud.starts,
+            c.g0,
+            sig,
+            zlo,
+            zhi,
+            (geom.index0[0], geom.index0[1], geom.nx, geom.ny),
+            float(z),
+            g.height_cut,
+            rc.seed,
+            rc.iterations,
+            rc.inlier_threshold,
+            rc.score_points,
+            g.min_points,
+            rc.refine,
+            self.cloud.resolution,
+            g.coarse_factor,
+            g.fill_from_coarse,
+            c.fine[0],
+            c.fine[1],
+            c.fine[2],
+            c.coarse[0],
+            c.coarse[1],
+            c.coarse[2],
+            self._buf,
+            self._sub,
+        )
         c.hits += hits
         c.misses += misses
         return _result(geom, CellFits(*out), filled, self.cfg)
@@ -231,6 +293,8 @@ class LocalPredictor:
         tag = self.cfg.grid.coarse_factor
 
         def cached(cloud, ranges, zref, cell_min_mode, cfg, resolution=None):
-            return self.cache.fits(self._fit, cloud, ranges, z, cell_min_mode, cfg, tag=tag, resolution=resolution)
+            return self.cache.fits(
+                self._fit, cloud, ranges, z, cell_min_mode, cfg, tag=tag, resolution=resolution
+            )
 
         return _fill_from_coarse(self.cloud, geom, fits, cached, z, False, self.cfg)

@@ -48,8 +48,12 @@ class Pose:
     @property
     def yaw(self) -> float:
         """Heading about +z [rad]."""
-        return float(np.arctan2(2.0 * (self.qw * self.qz + self.qx * self.qy),
-                                1.0 - 2.0 * (self.qy * self.qy + self.qz * self.qz)))
+        return float(
+            np.arctan2(
+                2.0 * (self.qw * self.qz + self.qx * self.qy),
+                1.0 - 2.0 * (self.qy * self.qy + self.qz * self.qz),
+            )
+        )
 
 
 @dataclass(frozen=True)

@@ -65,8 +65,15 @@ from roughsense.errors import ConfigError
 #: ``RlsStep.reason`` values.
 REASONS = ("updated", "gated", "gate_released", "nonfinite")
 #: Safeguard events reported in ``RlsStep.events``.
-EVENTS = ("alpha_clipped", "beta_clipped", "denominator_floored", "P_inflated", "P_reset_not_spd",
-          "P_reset_trace", "P_reset_gate")
+EVENTS = (
+    "alpha_clipped",
+    "beta_clipped",
+    "denominator_floored",
+    "P_inflated",
+    "P_reset_not_spd",
+    "P_reset_trace",
+    "P_reset_gate",
+)
 
 
 @dataclass(frozen=True)
@@ -118,10 +125,10 @@ class Rls:
         self._p00, self._p01, self._p10, self._p11 = p0, 0.0, 0.0, p0
         self._run_gated = 0
         self._s2 = float(c.gate_sigma0) ** 2  # running residual variance for the innovation gate
-        self.n_updates = 0      #: accepted updates
-        self.n_gated = 0        #: skipped (gated) observations
-        self.n_nonfinite = 0    #: observations with a non-finite V_pc or V_imu
-        self.n_resets = 0       #: covariance resets (not SPD, trace, gate release)
+        self.n_updates = 0  #: accepted updates
+        self.n_gated = 0  #: skipped (gated) observations
+        self.n_nonfinite = 0  #: observations with a non-finite V_pc or V_imu
+        self.n_resets = 0  #: covariance resets (not SPD, trace, gate release)
 
     @property
     def alpha(self) -> float:
@@ -145,9 +152,16 @@ class Rls:
 
     def state(self) -> dict:
         """JSON-serialisable state: θ, P, counters (not the config)."""
-        return {"theta": [self._a, self._b], "P": self.P.tolist(), "n_updates": self.n_updates,
-                "n_gated": self.n_gated, "n_nonfinite": self.n_nonfinite, "n_resets": self.n_resets,
-                "run_gated": self._run_gated, "s2": self._s2}
+        return {
+            "theta": [self._a, self._b],
+            "P": self.P.tolist(),
+            "n_updates": self.n_updates,
+            "n_gated": self.n_gated,
+            "n_nonfinite": self.n_nonfinite,
+            "n_resets": self.n_resets,
+            "run_gated": self._run_gated,
+            "s2": self._s2,
+        }
 
     @classmethod
     def from_state(cls, cfg: RlsConfig, state: dict) -> Rls:
@@ -156,9 +170,13 @@ class Rls:
             a, b = (float(v) for v in state["theta"])
             p = np.asarray(state["P"], dtype=float)
         except (KeyError, TypeError, ValueError) as e:
-            raise ConfigError(f"RLS state: expected keys 'theta' = [alpha, beta] and 'P' = 2x2 ({e})") from None
+            raise ConfigError(
+                f"RLS state: expected keys 'theta' = [alpha, beta] and 'P' = 2x2 ({e})"
+            ) from None
         if p.shape != (2, 2) or not np.all(np.isfinite(p)) or not math.isfinite(a) or not math.isfinite(b):
-            raise ConfigError(f"RLS state: 'P' must be a finite 2x2 matrix and theta finite, got P={p.tolist()}")
+            raise ConfigError(
+                f"RLS state: 'P' must be a finite 2x2 matrix and theta finite, got P={p.tolist()}"
+            )
         r = cls(cfg)
         r._a, r._b = a, b
         r._p00, r._p01, r._p10, r._p11 = float(p[0, 0]), float(p[0, 1]), float(p[1, 0]), float(p[1, 1])
@@ -275,8 +293,10 @@ class Rls:
         return out
 
     def __repr__(self) -> str:
-        return (f"Rls(alpha={self._a:.4g}, beta={self._b:.4g}, trace_P={self._p00 + self._p11:.3g}, "
-                f"updates={self.n_updates}, gated={self.n_gated})")
+        return (
+            f"Rls(alpha={self._a:.4g}, beta={self._b:.4g}, trace_P={self._p00 + self._p11:.3g}, "
+            f"updates={self.n_updates}, gated={self.n_gated})"
+        )
 
 
 def _spd(p00: float, p01: float, p11: float) -> bool:

@@ -58,15 +58,15 @@ class RoughnessResult:
     """Per-cell roughness over a grid; every array is shaped ``geometry.shape`` (normal: (..., 3))."""
 
     geometry: GridGeometry
-    rmse: np.ndarray           # V_pc_hat [m]
-    v_pc: np.ndarray           # normalised [0, 1]
-    n_points: np.ndarray       # points used (after the height cut)
-    inlier_ratio: np.ndarray   # fraction of the cell's points within the inlier threshold
-    normal: np.ndarray         # unit plane normal, nz >= 0
-    slope_deg: np.ndarray      # angle of the plane to the horizontal [deg]
-    z: np.ndarray              # plane height at the cell centre [m]
-    status: np.ndarray         # 0 ok, 1 empty, 2 sparse, 3 degenerate (see STATUS)
-    filled: np.ndarray         # True where the value comes from the coarser cell
+    rmse: np.ndarray  # V_pc_hat [m]
+    v_pc: np.ndarray  # normalised [0, 1]
+    n_points: np.ndarray  # points used (after the height cut)
+    inlier_ratio: np.ndarray  # fraction of the cell's points within the inlier threshold
+    normal: np.ndarray  # unit plane normal, nz >= 0
+    slope_deg: np.ndarray  # angle of the plane to the horizontal [deg]
+    z: np.ndarray  # plane height at the cell centre [m]
+    status: np.ndarray  # 0 ok, 1 empty, 2 sparse, 3 degenerate (see STATUS)
+    filled: np.ndarray  # True where the value comes from the coarser cell
     stats: dict = field(default_factory=dict)
 
     @property
@@ -77,10 +77,16 @@ class RoughnessResult:
         """The cost-map layers of this result (float32, NaN = unknown)."""
         f = np.float32
         return {
-            "v_pc": self.v_pc.astype(f), "v_pc_raw": self.rmse.astype(f), "n_points": self.n_points.astype(f),
-            "inlier_ratio": self.inlier_ratio.astype(f), "slope_deg": self.slope_deg.astype(f),
-            "normal_x": self.normal[..., 0].astype(f), "normal_y": self.normal[..., 1].astype(f),
-            "normal_z": self.normal[..., 2].astype(f), "z": self.z.astype(f), "status": self.status.astype(f),
+            "v_pc": self.v_pc.astype(f),
+            "v_pc_raw": self.rmse.astype(f),
+            "n_points": self.n_points.astype(f),
+            "inlier_ratio": self.inlier_ratio.astype(f),
+            "slope_deg": self.slope_deg.astype(f),
+            "normal_x": self.normal[..., 0].astype(f),
+            "normal_y": self.normal[..., 1].astype(f),
+            "normal_z": self.normal[..., 2].astype(f),
+            "z": self.z.astype(f),
+            "status": self.status.astype(f),
             "filled": self.filled.astype(f),
         }
 
@@ -91,15 +97,36 @@ class RoughnessResult:
 
 
 # ---------------------------------------------------------------------------------------------
-def fit_batched(cloud: CellCloud, ranges, zref: np.ndarray, cell_min_mode: bool, cfg: Config,
-                resolution: float | None = None) -> CellFits:
+def fit_batched(
+    cloud: CellCloud,
+    ranges,
+    zref: np.ndarray,
+    cell_min_mode: bool,
+    cfg: Config,
+    resolution: float | None = None,
+) -> CellFits:
     """The batched engine over the cells described by ``ranges`` (see :meth:`CellCloud.ranges`).
     ``resolution``: edge of those cells [m] (default the cloud's; coarse fill cells are larger)."""
     rstart, rbeg, rend, kx, ky = ranges
     rc, g = cfg.roughness, cfg.grid
-    args = (cloud.points, rstart, rbeg, rend, kx, ky, zref, cell_min_mode, g.height_cut, rc.seed, rc.iterations,
-            rc.inlier_threshold, rc.score_points, g.min_points, rc.refine,
-            cloud.resolution if resolution is None else resolution)
+    args = (
+        cloud.points,
+        rstart,
+        rbeg,
+        rend,
+        kx,
+        ky,
+        zref,
+        cell_min_mode,
+        g.height_cut,
+        rc.seed,
+        rc.iterations,
+        rc.inlier_threshold,
+        rc.score_points,
+        g.min_points,
+        rc.refine,
+        cloud.resolution if resolution is None else resolution,
+    )
     threads = _threads(rc.threads)
     if threads > 1 and rstart.shape[0] > 4000:
         import numba
@@ -122,16 +149,28 @@ def _threads(n: int) -> int:
     return max(1, min(numba.config.NUMBA_NUM_THREADS, n if n > 0 else numba.config.NUMBA_NUM_THREADS))
 
 
-def fit_open3d(cloud: CellCloud, ranges, zref: np.ndarray, cell_min_mode: bool, cfg: Config,
-               resolution: float | None = None) -> CellFits:
+def fit_open3d(
+    cloud: CellCloud,
+    ranges,
+    zref: np.ndarray,
+    cell_min_mode: bool,
+    cfg: Config,
+    resolution: float | None = None,
+) -> CellFits:
     """The reference engine: Open3D ``segment_plane`` cell by cell (same selection, refit, RMSE)."""
     import open3d as o3d
 
     rstart, rbeg, rend, kx, ky = ranges
     rc, g = cfg.roughness, cfg.grid
     C = rstart.shape[0] - 1
-    fits = CellFits(np.full(C, np.nan), np.zeros(C, np.int64), np.full(C, np.nan), np.full((C, 3), np.nan),
-                    np.full(C, np.nan), np.zeros(C, np.int8))
+    fits = CellFits(
+        np.full(C, np.nan),
+        np.zeros(C, np.int64),
+        np.full(C, np.nan),
+        np.full((C, 3), np.nan),
+        np.full(C, np.nan),
+        np.zeros(C, np.int8),
+    )
     sizes = np.add.reduceat(rend - rbeg, rstart[:-1]) if C else np.zeros(0, np.int64)
     buf = np.empty((max(int(sizes.max()) if C else 1, 1), 3))
     o3d.utility.random.seed(rc.seed)
@@ -160,8 +199,9 @@ def fit_open3d(cloud: CellCloud, ranges, zref: np.ndarray, cell_min_mode: bool, 
         if not nn > 0:
             fits.status[c] = K.DEGENERATE
             continue
-        e, ir, nx, ny, nz, px, py, pz = K.finish_plane(buf, n, a / nn, b / nn, cc / nn, -d / nn,
-                                                       rc.inlier_threshold, rc.refine)
+        e, ir, nx, ny, nz, px, py, pz = K.finish_plane(
+            buf, n, a / nn, b / nn, cc / nn, -d / nn, rc.inlier_threshold, rc.refine
+        )
         fits.rmse[c], fits.inlier_ratio[c] = e, ir
         fits.normal[c] = (nx, ny, nz)
         qx, qy = (kx[c] + 0.5) * res - mx, (ky[c] + 0.5) * res - my
@@ -177,13 +217,20 @@ def _engine(name: str) -> Engine:
     try:
         return ENGINES[name]
     except KeyError:
-        raise PointCloudError(f"unknown roughness engine {name!r}: expected one of {', '.join(ENGINES)}") from None
+        raise PointCloudError(
+            f"unknown roughness engine {name!r}: expected one of {', '.join(ENGINES)}"
+        ) from None
 
 
 # ---------------------------------------------------------------------------------------------
-def compute_roughness(cloud: CellCloud | np.ndarray, cfg: Config | None = None, pose: tuple | None = None,
-                      geometry: GridGeometry | None = None, engine: str | None = None,
-                      progress: bool | None = False) -> RoughnessResult:
+def compute_roughness(
+    cloud: CellCloud | np.ndarray,
+    cfg: Config | None = None,
+    pose: tuple | None = None,
+    geometry: GridGeometry | None = None,
+    engine: str | None = None,
+    progress: bool | None = False,
+) -> RoughnessResult:
     """V_pc per cell of the whole map (default), of the window around ``pose = (x, y, z)``, or of
     an explicit ``geometry``. ``cloud`` is a :class:`CellCloud` or an (n, 3) array [m].
     ``progress``: show a bar over the cells (None: when stderr is a terminal) on large grids."""
@@ -195,15 +242,24 @@ def compute_roughness(cloud: CellCloud | np.ndarray, cfg: Config | None = None, 
         raise PointCloudError("the point cloud is empty: no cell can be computed")
     cell_min_mode = pose is None
     if geometry is None:
-        geometry = (GridGeometry.window_around(pose[0], pose[1], g.resolution, g.window, g.frame)
-                    if pose is not None else cloud.geometry)
+        geometry = (
+            GridGeometry.window_around(pose[0], pose[1], g.resolution, g.window, g.frame)
+            if pose is not None
+            else cloud.geometry
+        )
     fit = _engine(engine or cfg.roughness.engine)
     zr = float(pose[2]) if pose is not None else 0.0
     fits = _fit_chunked(fit, cloud, cloud.ranges(geometry), zr, cell_min_mode, cfg, progress)
     if not np.any(fits.n_points):
-        where = f"the {g.window} m window around ({pose[0]:.2f}, {pose[1]:.2f})" if pose is not None else "the grid"
-        raise PointCloudError(f"no point of the cloud ({len(cloud)} points) falls in {where}"
-                              + (f" at most {g.height_cut} m above z = {zr:.2f}" if pose is not None else ""))
+        where = (
+            f"the {g.window} m window around ({pose[0]:.2f}, {pose[1]:.2f})"
+            if pose is not None
+            else "the grid"
+        )
+        raise PointCloudError(
+            f"no point of the cloud ({len(cloud)} points) falls in {where}"
+            + (f" at most {g.height_cut} m above z = {zr:.2f}" if pose is not None else "")
+        )
     filled = np.zeros(geometry.size, bool)
     if g.fill_from_coarse:
         filled = _fill_from_coarse(cloud, geometry, fits, fit, zr, cell_min_mode, cfg)
@@ -223,11 +279,15 @@ def _fit_chunked(fit, cloud, ranges, zr, cell_min_mode, cfg, progress, chunk_cel
         for a in range(0, C, chunk_cells):
             b = min(C, a + chunk_cells)
             r0, r1 = rstart[a], rstart[b]
-            sub = (rstart[a:b + 1] - r0, rbeg[r0:r1], rend[r0:r1], kx[a:b], ky[a:b])
+            sub = (rstart[a : b + 1] - r0, rbeg[r0:r1], rend[r0:r1], kx[a:b], ky[a:b])
             parts.append(fit(cloud, sub, np.full(b - a, zr), cell_min_mode, cfg))
             pb.update(int((rend[r0:r1] - rbeg[r0:r1]).sum()))
-    return CellFits(*(np.concatenate([getattr(p, f) for p in parts]) for f in
-                      ("rmse", "n_points", "inlier_ratio", "normal", "z", "status")))
+    return CellFits(
+        *(
+            np.concatenate([getattr(p, f) for p in parts])
+            for f in ("rmse", "n_points", "inlier_ratio", "normal", "z", "status")
+        )
+    )
 
 
 def _fill_from_coarse(cloud, geometry, fits, fit, zr, cell_min_mode, cfg) -> np.ndarray:
@@ -239,15 +299,22 @@ def _fill_from_coarse(cloud, geometry, fits, fit, zr, cell_min_mode, cfg) -> np.
         return filled
     kx, ky = (a.ravel() for a in geometry.keys())
     ckx, cky = np.floor_divide(kx[need], f), np.floor_divide(ky[need], f)
-    coarse = GridGeometry.from_keys(int(ckx.min()), int(cky.min()), int(ckx.max()), int(cky.max()),
-                                    g.resolution * f, g.frame)
+    coarse = GridGeometry.from_keys(
+        int(ckx.min()), int(cky.min()), int(ckx.max()), int(cky.max()), g.resolution * f, g.frame
+    )
     # only the coarse cells that some sparse fine cell needs
     lin = (cky - coarse.index0[1]) * coarse.nx + (ckx - coarse.index0[0])
     uniq, inv = np.unique(lin, return_inverse=True)
     rstart, rbeg, rend, gkx, gky = cloud.ranges(coarse, factor=f)
     per = f * f
     sel_r = (uniq[:, None] * per + np.arange(per)[None, :]).ravel()
-    ranges = (np.arange(0, uniq.size * per + 1, per, dtype=np.int64), rbeg[sel_r], rend[sel_r], gkx[uniq], gky[uniq])
+    ranges = (
+        np.arange(0, uniq.size * per + 1, per, dtype=np.int64),
+        rbeg[sel_r],
+        rend[sel_r],
+        gkx[uniq],
+        gky[uniq],
+    )
     cfits = fit(cloud, ranges, np.full(uniq.size, zr), cell_min_mode, cfg, resolution=g.resolution * f)
     ok = cfits.status[inv] == K.OK
     idx = np.flatnonzero(need)[ok]
@@ -267,11 +334,31 @@ def _result(geometry: GridGeometry, fits: CellFits, filled: np.ndarray, cfg: Con
     normal = fits.normal.reshape(shp + (3,))
     slope = np.degrees(np.arccos(np.clip(np.abs(normal[..., 2]), 0.0, 1.0)))
     st = fits.status
-    stats = {"cells": int(st.size), "known": int(np.isfinite(fits.rmse).sum()), "ok": int((st == K.OK).sum()),
-             "filled": int(filled.sum()), "empty": int((st == K.EMPTY).sum()), "sparse": int((st == K.SPARSE).sum()),
-             "degenerate": int((st == K.DEGENERATE).sum())}
+    stats = {
+        "cells": int(st.size),
+        "known": int(np.isfinite(fits.rmse).sum()),
+        "ok": int((st == K.OK).sum()),
+        "filled": int(filled.sum()),
+        "empty": int((st == K.EMPTY).sum()),
+        "sparse": int((st == K.SPARSE).sum()),
+        "degenerate": int((st == K.DEGENERATE).sum()),
+    }
     if stats["degenerate"]:
-        warnings.warn(f"{stats['degenerate']} cell(s) are degenerate (their points do not span a plane, e.g. "
-                      f"collinear): left unknown", stacklevel=3)
-    return RoughnessResult(geometry, rmse, v_pc, fits.n_points.reshape(shp), fits.inlier_ratio.reshape(shp),
-                           normal, slope, fits.z.reshape(shp), st.reshape(shp), filled.reshape(shp), stats)
+        warnings.warn(
+            f"{stats['degenerate']} cell(s) are degenerate (their points do not span a plane, e.g. "
+            f"collinear): left unknown",
+            stacklevel=3,
+        )
+    return RoughnessResult(
+        geometry,
+        rmse,
+        v_pc,
+        fits.n_points.reshape(shp),
+        fits.inlier_ratio.reshape(shp),
+        normal,
+        slope,
+        fits.z.reshape(shp),
+        st.reshape(shp),
+        filled.reshape(shp),
+        stats,
+    )

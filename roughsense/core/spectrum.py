@@ -30,7 +30,9 @@ import numpy as np
 from roughsense.errors import ImuDataError
 
 PROMINENCE_WINDOW = 5.0  # Hz: a peak's prominence is measured against the spectrum within this distance
-MOVING_PROMINENCE_FACTOR = 0.5  # the moving spectrum's terrain broadband raises the floor under the rover's lines
+MOVING_PROMINENCE_FACTOR = (
+    0.5  # the moving spectrum's terrain broadband raises the floor under the rover's lines
+)
 
 
 @dataclass(frozen=True)
@@ -93,20 +95,31 @@ def welch_spectrum(acc, sample_rate: float, segment: float = 2.0, name: str = "r
         raise ImuDataError(f"{name}: acceleration contains NaN or infinite values (drop those rows first)")
     nper = int(round(segment * sample_rate))
     if nper < 8:
-        raise ImuDataError(f"{name}: Welch segment of {segment:g} s at {sample_rate:g} Hz is only {nper} samples")
+        raise ImuDataError(
+            f"{name}: Welch segment of {segment:g} s at {sample_rate:g} Hz is only {nper} samples"
+        )
     n = x.shape[0]
     if n < nper:
-        raise ImuDataError(f"{name}: {n / sample_rate:.3g} s of data is shorter than one Welch segment "
-                           f"(imu.spectrum_segment = {segment:g} s)")
-    f, p = signal.welch(x, fs=sample_rate, window="hann", nperseg=nper, noverlap=nper // 2, detrend="constant",
-                        axis=0)
+        raise ImuDataError(
+            f"{name}: {n / sample_rate:.3g} s of data is shorter than one Welch segment "
+            f"(imu.spectrum_segment = {segment:g} s)"
+        )
+    f, p = signal.welch(
+        x, fs=sample_rate, window="hann", nperseg=nper, noverlap=nper // 2, detrend="constant", axis=0
+    )
     nseg = 1 + (n - nper) // (nper - nper // 2)
-    return Spectrum(f=f, psd=p.sum(axis=1), sample_rate=float(sample_rate), n_segments=int(nseg),
-                    duration=n / float(sample_rate))
+    return Spectrum(
+        f=f,
+        psd=p.sum(axis=1),
+        sample_rate=float(sample_rate),
+        n_segments=int(nseg),
+        duration=n / float(sample_rate),
+    )
 
 
-def find_spectral_peaks(spec: Spectrum, prominence_db: float = 10.0, fmin: float = 2.0,
-                        surroundings: float = PROMINENCE_WINDOW) -> list[Peak]:
+def find_spectral_peaks(
+    spec: Spectrum, prominence_db: float = 10.0, fmin: float = 2.0, surroundings: float = PROMINENCE_WINDOW
+) -> list[Peak]:
     """Lines of a spectrum standing at least ``prominence_db`` above their surroundings (within
     ``surroundings`` Hz on either side), above ``fmin`` Hz."""
     from scipy import signal
@@ -125,15 +138,27 @@ def find_spectral_peaks(spec: Spectrum, prominence_db: float = 10.0, fmin: float
             den = a - 2 * b + c
             if den < 0:
                 off = float(np.clip(0.5 * (a - c) / den, -0.5, 0.5))
-        peaks.append(Peak(freq=float(spec.f[i] + off * df), prominence_db=float(prom), width_hz=float(w * df),
-                          level_db=float(db[i])))
+        peaks.append(
+            Peak(
+                freq=float(spec.f[i] + off * df),
+                prominence_db=float(prom),
+                width_hz=float(w * df),
+                level_db=float(db[i]),
+            )
+        )
     return peaks
 
 
 def match_peaks(stationary: list[Peak], moving: list[Peak], tolerance: float) -> list[tuple[Peak, Peak]]:
     """Pairs (stationary, moving) closer than ``tolerance`` Hz; each peak in at most one pair (nearest first)."""
-    cands = sorted(((abs(s.freq - m.freq), i, j) for i, s in enumerate(stationary) for j, m in enumerate(moving)
-                    if abs(s.freq - m.freq) <= tolerance))
+    cands = sorted(
+        (
+            (abs(s.freq - m.freq), i, j)
+            for i, s in enumerate(stationary)
+            for j, m in enumerate(moving)
+            if abs(s.freq - m.freq) <= tolerance
+        )
+    )
     used_s, used_m, pairs = set(), set(), []
     for _, i, j in cands:
         if i in used_s or j in used_m:
@@ -184,10 +209,14 @@ def find_resonances(stationary_acc, moving_acc, imu_cfg) -> ResonanceResult:
     m = welch_spectrum(moving_acc, fs, imu_cfg.spectrum_segment, "moving recording")
     ps = find_spectral_peaks(s, imu_cfg.spectrum_prominence, imu_cfg.spectrum_fmin)
     pm = find_spectral_peaks(m, MOVING_PROMINENCE_FACTOR * imu_cfg.spectrum_prominence, imu_cfg.spectrum_fmin)
-    shared = [SharedPeak(a, b, band_for(a, b, imu_cfg.spectrum_min_width, fs))
-              for a, b in match_peaks(ps, pm, imu_cfg.spectrum_tolerance)]
+    shared = [
+        SharedPeak(a, b, band_for(a, b, imu_cfg.spectrum_min_width, fs))
+        for a, b in match_peaks(ps, pm, imu_cfg.spectrum_tolerance)
+    ]
     bands = merge_bands([sp.band for sp in shared], fs)
-    return ResonanceResult(stationary=s, moving=m, peaks_stationary=ps, peaks_moving=pm, shared=shared, bands=bands)
+    return ResonanceResult(
+        stationary=s, moving=m, peaks_stationary=ps, peaks_moving=pm, shared=shared, bands=bands
+    )
 
 
 def bands_yaml(bands: list[list[float]], header: str = "") -> str:
@@ -195,10 +224,24 @@ def bands_yaml(bands: list[list[float]], header: str = "") -> str:
     import yaml
 
     lines = [f"# {h}" for h in header.splitlines()] if header else []
-    body = yaml.safe_dump({"imu": {"notch_bands": [[float(c), float(w)] for c, w in bands]}},
-                          default_flow_style=None, sort_keys=False)
+    body = yaml.safe_dump(
+        {"imu": {"notch_bands": [[float(c), float(w)] for c, w in bands]}},
+        default_flow_style=None,
+        sort_keys=False,
+    )
     return "\n".join(lines + [body])
 
 
-__all__ = ["Spectrum", "Peak", "SharedPeak", "ResonanceResult", "welch_spectrum", "find_spectral_peaks",
-           "match_peaks", "band_for", "merge_bands", "find_resonances", "bands_yaml"]
+__all__ = [
+    "Spectrum",
+    "Peak",
+    "SharedPeak",
+    "ResonanceResult",
+    "welch_spectrum",
+    "find_spectral_peaks",
+    "match_peaks",
+    "band_for",
+    "merge_bands",
+    "find_resonances",
+    "bands_yaml",
+]

@@ -86,17 +86,23 @@ def design_notch(bands, sample_rate: float, order: int = 2) -> np.ndarray:
             raise FilterDesignError(f"{name}: width must be > 0 Hz (got {w:g} Hz)")
         lo, hi = c - w / 2.0, c + w / 2.0
         if lo <= 0:
-            raise FilterDesignError(f"{name}: lower edge {lo:g} Hz must be > 0 Hz (narrow the band or raise its centre)")
+            raise FilterDesignError(
+                f"{name}: lower edge {lo:g} Hz must be > 0 Hz (narrow the band or raise its centre)"
+            )
         if hi >= nyq:
-            raise FilterDesignError(f"{name}: upper edge {hi:g} Hz is not below the Nyquist frequency {nyq:g} Hz "
-                                    f"of the sample rate {fs:g} Hz")
+            raise FilterDesignError(
+                f"{name}: upper edge {hi:g} Hz is not below the Nyquist frequency {nyq:g} Hz "
+                f"of the sample rate {fs:g} Hz"
+            )
         edges.append((lo, hi, name))
     order_idx = sorted(range(len(edges)), key=lambda j: edges[j][0])
     for a, b in zip(order_idx, order_idx[1:]):
         if edges[b][0] < edges[a][1]:
-            raise FilterDesignError(f"{edges[a][2]} and {edges[b][2]} overlap "
-                                    f"({edges[a][0]:g}-{edges[a][1]:g} Hz and {edges[b][0]:g}-{edges[b][1]:g} Hz): "
-                                    "merge them into one band")
+            raise FilterDesignError(
+                f"{edges[a][2]} and {edges[b][2]} overlap "
+                f"({edges[a][0]:g}-{edges[a][1]:g} Hz and {edges[b][0]:g}-{edges[b][1]:g} Hz): "
+                "merge them into one band"
+            )
     sections = [signal.butter(order, [lo, hi], btype="bandstop", fs=fs, output="sos") for lo, hi, _ in edges]
     sos = np.vstack(sections) if sections else np.zeros((0, 6))
     if not np.all(np.isfinite(sos)):  # pragma: no cover - butter on validated edges is finite
@@ -112,10 +118,16 @@ def design_filter(imu_cfg) -> np.ndarray:
     if imu_cfg.gravity == "highpass":
         nyq = imu_cfg.sample_rate / 2.0
         if not 0 < imu_cfg.highpass_hz < nyq:
-            raise FilterDesignError(f"imu.highpass_hz = {imu_cfg.highpass_hz:g} Hz must be below the Nyquist "
-                                    f"frequency {nyq:g} Hz")
-        hp = signal.butter(imu_cfg.highpass_order, imu_cfg.highpass_hz, btype="highpass", fs=imu_cfg.sample_rate,
-                           output="sos")
+            raise FilterDesignError(
+                f"imu.highpass_hz = {imu_cfg.highpass_hz:g} Hz must be below the Nyquist frequency {nyq:g} Hz"
+            )
+        hp = signal.butter(
+            imu_cfg.highpass_order,
+            imu_cfg.highpass_hz,
+            btype="highpass",
+            fs=imu_cfg.sample_rate,
+            output="sos",
+        )
         sos = np.vstack([sos, hp])
     return np.ascontiguousarray(sos, dtype=np.float64)
 
@@ -170,8 +182,12 @@ class ImuScores:
 
     @staticmethod
     def concat(parts: list[ImuScores]) -> ImuScores:
-        return ImuScores(**{k: np.concatenate([getattr(p, k) for p in parts]) if parts else np.zeros(0)
-                            for k in ImuScores.FIELDS})
+        return ImuScores(
+            **{
+                k: np.concatenate([getattr(p, k) for p in parts]) if parts else np.zeros(0)
+                for k in ImuScores.FIELDS
+            }
+        )
 
 
 @dataclass(frozen=True)
@@ -318,8 +334,13 @@ class ImuScorer:
         self.cfg = imu_cfg
         self.sos = design_filter(imu_cfg)
         S, k = self.sos.shape[0], int(imu_cfg.window)
-        self._params = np.concatenate([[S, k, imu_cfg.speed_eps, imu_cfg.imu_max, imu_cfg.max_gap],
-                                       self.sos.ravel(), steady_state(self.sos).ravel()]).astype(np.float64)
+        self._params = np.concatenate(
+            [
+                [S, k, imu_cfg.speed_eps, imu_cfg.imu_max, imu_cfg.max_gap],
+                self.sos.ravel(),
+                steady_state(self.sos).ravel(),
+            ]
+        ).astype(np.float64)
         self._state = np.zeros(_HEAD + 6 * S + k)
         self._out1 = np.zeros((5, 1))
         self.reset()
@@ -342,8 +363,10 @@ class ImuScorer:
             acc = acc.reshape(1, 3)
         n = t.shape[0]
         if t.ndim != 1 or acc.shape != (n, 3):
-            raise ImuDataError(f"IMU samples: expected t of shape (n,) and acc of shape (n, 3), got t {t.shape} "
-                               f"and acc {acc.shape}")
+            raise ImuDataError(
+                f"IMU samples: expected t of shape (n,) and acc of shape (n, 3), got t {t.shape} "
+                f"and acc {acc.shape}"
+            )
         sp = np.asarray(speed, dtype=np.float64)
         if sp.ndim == 0:
             sp = np.full(n, float(sp))
@@ -357,18 +380,30 @@ class ImuScorer:
             if not math.isfinite(t[bad]):
                 raise ImuDataError(f"IMU time stamp #{bad} is {t[bad]} (expected a finite time in s)")
             prev = self.last_t if bad == 0 else t[bad - 1]
-            raise ImuDataError(f"IMU time stamps must increase: sample #{bad} at t = {t[bad]:.9g} s follows "
-                               f"t = {prev:.9g} s (sort and de-duplicate the log first, e.g. with "
-                               "roughsense.io.imu_csv.read_imu_csv)")
-        return ImuScores(t=t, speed=sp, norm_raw=out[0], norm_filtered=out[1], norm_speed=out[2],
-                         v_imu_raw=out[3], v_imu=out[4])
+            raise ImuDataError(
+                f"IMU time stamps must increase: sample #{bad} at t = {t[bad]:.9g} s follows "
+                f"t = {prev:.9g} s (sort and de-duplicate the log first, e.g. with "
+                "roughsense.io.imu_csv.read_imu_csv)"
+            )
+        return ImuScores(
+            t=t,
+            speed=sp,
+            norm_raw=out[0],
+            norm_filtered=out[1],
+            norm_speed=out[2],
+            v_imu_raw=out[3],
+            v_imu=out[4],
+        )
 
-    def push_one(self, t: float, ax: float, ay: float, az: float, speed: float) -> tuple[float, float, float, float, float]:
+    def push_one(
+        self, t: float, ax: float, ay: float, az: float, speed: float
+    ) -> tuple[float, float, float, float, float]:
         """One sample; returns ``(norm_raw, norm_filtered, norm_speed, v_imu_raw, v_imu)``."""
         out = self._out1
         t = float(t)
-        if not math.isfinite(t) or not _run_one(t, float(ax), float(ay), float(az), float(speed), self._state,
-                                                 self._params, out):
+        if not math.isfinite(t) or not _run_one(
+            t, float(ax), float(ay), float(az), float(speed), self._state, self._params, out
+        ):
             raise ImuDataError(f"IMU time stamps must increase: t = {t!r} s follows t = {self.last_t:.9g} s")
         return out[0, 0], out[1, 0], out[2, 0], out[3, 0], out[4, 0]
 
@@ -395,7 +430,7 @@ def window_std(x, k: int) -> np.ndarray:
     x = np.asarray(x, dtype=float)
     out = np.full(x.shape[0], np.nan)
     if x.shape[0] >= k:
-        out[k - 1:] = np.lib.stride_tricks.sliding_window_view(x, k).std(axis=1)
+        out[k - 1 :] = np.lib.stride_tricks.sliding_window_view(x, k).std(axis=1)
     return out
 
 
@@ -411,8 +446,9 @@ def _moving_sum(v, s, min_speed):
     return total, n
 
 
-def observe_cell(v_imu_raw: np.ndarray, speed: np.ndarray, imu_cfg, min_samples: int,
-                 min_speed: float) -> CellObservation | None:
+def observe_cell(
+    v_imu_raw: np.ndarray, speed: np.ndarray, imu_cfg, min_samples: int, min_speed: float
+) -> CellObservation | None:
     """Observation of a cell from the samples taken while the rover was in it.
 
     ``v_imu_raw`` and ``speed`` are the scorer's outputs (``ImuScores.v_imu_raw``, ``.speed``) of
@@ -437,8 +473,12 @@ def observe_cell(v_imu_raw: np.ndarray, speed: np.ndarray, imu_cfg, min_samples:
     if n < max(int(min_samples), 1):
         return None
     raw = total / n
-    return CellObservation(value=float(min(max(raw / imu_cfg.imu_max, 0.0), 1.0)), value_raw=raw, n_samples=n,
-                           n_total=int(v.shape[0]))
+    return CellObservation(
+        value=float(min(max(raw / imu_cfg.imu_max, 0.0), 1.0)),
+        value_raw=raw,
+        n_samples=n,
+        n_total=int(v.shape[0]),
+    )
 
 
 def propose_imu_max(v_imu_raw, percentile: float = 99.0, speed=None, min_speed: float = 0.0) -> float:
@@ -457,19 +497,32 @@ def propose_imu_max(v_imu_raw, percentile: float = 99.0, speed=None, min_speed: 
     if not 0 < percentile <= 100:
         raise ImuDataError(f"percentile = {percentile!r}: expected a number in (0, 100]")
     if not ok.any():
-        raise ImuDataError("cannot propose imu.imu_max: no sample with a complete window"
-                           + (f" taken at a speed >= {min_speed:g} m/s" if speed is not None else ""))
+        raise ImuDataError(
+            "cannot propose imu.imu_max: no sample with a complete window"
+            + (f" taken at a speed >= {min_speed:g} m/s" if speed is not None else "")
+        )
     val = float(np.percentile(v[ok], percentile))
     if not val > 0:
-        raise ImuDataError(f"cannot propose imu.imu_max: the {percentile:g}th percentile of V_imu_raw is {val:g} "
-                           "(a constant signal?)")
+        raise ImuDataError(
+            f"cannot propose imu.imu_max: the {percentile:g}th percentile of V_imu_raw is {val:g} "
+            "(a constant signal?)"
+        )
     return val
 
 
 # --------------------------------------------------------------------------------------------
-def demo_imu(duration: float = 20.0, sample_rate: float = 200.0, motor_hz: float | None = 27.5,
-             motor_amp: float = 2.0, terrain_amp: float = 0.0, extra_hz: float | None = None,
-             extra_amp: float = 1.0, noise: float = 0.02, gravity: float = GRAVITY, seed: int = 0):
+def demo_imu(
+    duration: float = 20.0,
+    sample_rate: float = 200.0,
+    motor_hz: float | None = 27.5,
+    motor_amp: float = 2.0,
+    terrain_amp: float = 0.0,
+    extra_hz: float | None = None,
+    extra_amp: float = 1.0,
+    noise: float = 0.02,
+    gravity: float = GRAVITY,
+    seed: int = 0,
+):
     """Synthetic IMU recording ``(t [s], acc [m/s^2] (n, 3))`` for demos and tests.
 
     A motor line at ``motor_hz`` (the Leo Rover's 27.5 Hz; amplitude ``motor_amp`` on x, 0.6x on y,
@@ -499,5 +552,19 @@ def demo_imu(duration: float = 20.0, sample_rate: float = 200.0, motor_hz: float
     return t, acc
 
 
-__all__ = ["design_notch", "design_filter", "steady_state", "gain_db", "ImuScores", "CellObservation", "ImuScorer",
-           "score_imu", "speed_at", "window_std", "observe_cell", "propose_imu_max", "demo_imu", "GRAVITY"]
+__all__ = [
+    "design_notch",
+    "design_filter",
+    "steady_state",
+    "gain_db",
+    "ImuScores",
+    "CellObservation",
+    "ImuScorer",
+    "score_imu",
+    "speed_at",
+    "window_std",
+    "observe_cell",
+    "propose_imu_max",
+    "demo_imu",
+    "GRAVITY",
+]

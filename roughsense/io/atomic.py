@@ -18,7 +18,9 @@ def atomic_path(path: str | os.PathLike, suffix: str | None = None) -> Iterator[
     """
     p = Path(path)
     p.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=p.parent, prefix=f".{p.stem}.", suffix=suffix if suffix is not None else p.suffix)
+    fd, tmp = tempfile.mkstemp(
+        dir=p.parent, prefix=f".{p.stem}.", suffix=suffix if suffix is not None else p.suffix
+    )
     os.close(fd)
     tmp_path = Path(tmp)
     try:

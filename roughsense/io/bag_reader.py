@@ -90,22 +90,22 @@ class BagReport:
     """Problems found while reading a bag (warnings, not errors). Counts are per topic."""
 
     path: str = ""
-    corrupt: dict = field(default_factory=dict)          #: topic -> messages that could not be decoded
+    corrupt: dict = field(default_factory=dict)  #: topic -> messages that could not be decoded
     corrupt_examples: list = field(default_factory=list)  #: first few decode errors (text)
-    nonfinite: dict = field(default_factory=dict)         #: topic -> messages with NaN/inf values, skipped
-    out_of_order: dict = field(default_factory=dict)      #: topic -> stamps earlier than the previous one
-    late_dropped: dict = field(default_factory=dict)      #: topic -> records later than the reorder window
-    late_clouds: int = 0                                  #: clouds re-stamped because they came late
-    time_jumps: list = field(default_factory=list)        #: (topic, t_before [s], t_after [s])
-    pose_gaps: list = field(default_factory=list)         #: (t_last_pose [s], t_next_pose [s])
-    zero_stamps: dict = field(default_factory=dict)       #: topic -> zero header stamps (bag time used)
-    no_header: set = field(default_factory=set)           #: topics without header (bag time used)
-    nan_points: int = 0                                   #: non-finite cloud points dropped
+    nonfinite: dict = field(default_factory=dict)  #: topic -> messages with NaN/inf values, skipped
+    out_of_order: dict = field(default_factory=dict)  #: topic -> stamps earlier than the previous one
+    late_dropped: dict = field(default_factory=dict)  #: topic -> records later than the reorder window
+    late_clouds: int = 0  #: clouds re-stamped because they came late
+    time_jumps: list = field(default_factory=list)  #: (topic, t_before [s], t_after [s])
+    pose_gaps: list = field(default_factory=list)  #: (t_last_pose [s], t_next_pose [s])
+    zero_stamps: dict = field(default_factory=dict)  #: topic -> zero header stamps (bag time used)
+    no_header: set = field(default_factory=set)  #: topics without header (bag time used)
+    nan_points: int = 0  #: non-finite cloud points dropped
     clouds_unresolved: dict = field(default_factory=dict)  #: cloud frame -> clouds skipped (no TF chain)
-    poses_unresolved: int = 0                             #: pose messages that could not be chained to map
-    reparented: list = field(default_factory=list)        #: (frame, old parent, new parent)
-    truncated: str | None = None                          #: why reading stopped early, if it did
-    counts: dict = field(default_factory=dict)            #: record type name -> records emitted
+    poses_unresolved: int = 0  #: pose messages that could not be chained to map
+    reparented: list = field(default_factory=list)  #: (frame, old parent, new parent)
+    truncated: str | None = None  #: why reading stopped early, if it did
+    counts: dict = field(default_factory=dict)  #: record type name -> records emitted
 
     @staticmethod
     def _inc(d: dict, key, n: int = 1) -> None:
@@ -116,11 +116,15 @@ class BagReport:
         out = []
         for topic, n in sorted(self.corrupt.items()):
             ex = next((e for e in self.corrupt_examples if e.startswith(topic + " ")), "")
-            out.append(f"{topic}: {n} message(s) could not be decoded and were skipped" + (f" ({ex})" if ex else ""))
+            out.append(
+                f"{topic}: {n} message(s) could not be decoded and were skipped" + (f" ({ex})" if ex else "")
+            )
         for topic, n in sorted(self.nonfinite.items()):
             out.append(f"{topic}: {n} message(s) with non-finite values skipped")
         for topic, n in sorted(self.out_of_order.items()):
-            out.append(f"{topic}: {n} stamp(s) earlier than the previous message (re-sorted within the window)")
+            out.append(
+                f"{topic}: {n} stamp(s) earlier than the previous message (re-sorted within the window)"
+            )
         for topic, n in sorted(self.late_dropped.items()):
             out.append(f"{topic}: {n} record(s) arrived later than the reorder window and were dropped")
         if self.late_clouds:
@@ -149,7 +153,9 @@ class BagReport:
 
     def notes(self) -> list[str]:
         """Expected facts worth knowing that are not problems (e.g. stamps taken from bag time)."""
-        return [f"{topic}: messages have no header; bag (receive) time used" for topic in sorted(self.no_header)]
+        return [
+            f"{topic}: messages have no header; bag (receive) time used" for topic in sorted(self.no_header)
+        ]
 
     @property
     def ok(self) -> bool:
@@ -174,8 +180,10 @@ def bag_format(path: str | os.PathLike) -> tuple[Path, str]:
         files = sorted(p.glob("*.db3")) + sorted(p.glob("*.mcap"))
         if len(files) == 1:
             return bag_format(files[0])
-        raise InputFileError(f"bag folder {p} has no metadata.yaml (expected a ROS 2 bag folder, "
-                             f"found {len(files)} .db3/.mcap files)")
+        raise InputFileError(
+            f"bag folder {p} has no metadata.yaml (expected a ROS 2 bag folder, "
+            f"found {len(files)} .db3/.mcap files)"
+        )
     suffix = p.suffix.lower()
     if suffix == ".bag":
         return p, "ros1"
@@ -207,8 +215,10 @@ def format_topics(topics: dict[str, TopicSummary]) -> str:
         return "  (no topics)"
     w = max(len(t) for t in topics)
     wt = max(len(info.msgtype or "?") for info in topics.values())
-    return "\n".join(f"  {name:<{w}}  {info.msgtype or '?':<{wt}}  ({info.count} messages)"
-                     for name, info in sorted(topics.items()))
+    return "\n".join(
+        f"  {name:<{w}}  {info.msgtype or '?':<{wt}}  ({info.count} messages)"
+        for name, info in sorted(topics.items())
+    )
 
 
 class BagSource:
@@ -244,7 +254,10 @@ class BagSource:
     def required_topics(self) -> dict[str, tuple[str, tuple[str, ...]]]:
         """``{topic: (role, accepted types)}`` of the topics the configuration needs."""
         c = self.cfg
-        req = {c.imu_topic: ("IMU (bag.imu_topic)", IMU_TYPES), c.cloud_topic: ("cloud map (bag.cloud_topic)", CLOUD_TYPES)}
+        req = {
+            c.imu_topic: ("IMU (bag.imu_topic)", IMU_TYPES),
+            c.cloud_topic: ("cloud map (bag.cloud_topic)", CLOUD_TYPES),
+        }
         if c.pose_source == "tf":
             req[c.tf_topic] = ("pose via TF (bag.tf_topic, pose_source=tf)", TF_TYPES)
         else:
@@ -262,15 +275,20 @@ class BagSource:
             if info is None:
                 problems.append(f"missing topic {topic} for the {role}, expected type {' or '.join(types)}")
             elif info.msgtype not in types:
-                problems.append(f"topic {topic} ({role}) has type {info.msgtype}, expected {' or '.join(types)}")
+                problems.append(
+                    f"topic {topic} ({role}) has type {info.msgtype}, expected {' or '.join(types)}"
+                )
         for topic in (self.cfg.tf_topic, self.cfg.tf_static_topic):
             info = self.topics.get(topic)
             if info is not None and info.msgtype not in TF_TYPES:
                 problems.append(f"topic {topic} has type {info.msgtype}, expected {' or '.join(TF_TYPES)}")
         if problems:
-            raise BagError(f"bag {self.path}: " + "; ".join(problems) +
-                           f". The bag has these topics:\n{format_topics(self.topics)}\n"
-                           "Set the topic names in the config's bag: section.")
+            raise BagError(
+                f"bag {self.path}: "
+                + "; ".join(problems)
+                + f". The bag has these topics:\n{format_topics(self.topics)}\n"
+                "Set the topic names in the config's bag: section."
+            )
 
     # ---------------------------------------------------------------- context
     def close(self) -> None:
@@ -300,8 +318,17 @@ def open_bag(path: str | os.PathLike, cfg: BagConfig | None = None, cloud_fields
     return BagSource(path, cfg, cloud_fields)
 
 
-_DECODE_ERRORS = (ValueError, TypeError, IndexError, KeyError, AttributeError, UnicodeDecodeError, struct.error,
-                  OverflowError, MemoryError)
+_DECODE_ERRORS = (
+    ValueError,
+    TypeError,
+    IndexError,
+    KeyError,
+    AttributeError,
+    UnicodeDecodeError,
+    struct.error,
+    OverflowError,
+    MemoryError,
+)
 
 
 class _Replay:
@@ -390,14 +417,18 @@ class _Replay:
         yield from self._flush_imu()
         if self.clouds_seen and not self.clouds_out and self.rep.clouds_unresolved:
             frames = ", ".join(f"'{f}'" for f in sorted(self.rep.clouds_unresolved))
-            raise BagError(f"bag {src.path}: the clouds on {cfg.cloud_topic} are in frame {frames}, and no TF chain "
-                           f"from '{cfg.map_frame}' (bag.map_frame) to it was found on {cfg.tf_topic} / "
-                           f"{cfg.tf_static_topic}; TF frames in the bag: {', '.join(self.tree.frames()) or 'none'}")
+            raise BagError(
+                f"bag {src.path}: the clouds on {cfg.cloud_topic} are in frame {frames}, and no TF chain "
+                f"from '{cfg.map_frame}' (bag.map_frame) to it was found on {cfg.tf_topic} / "
+                f"{cfg.tf_static_topic}; TF frames in the bag: {', '.join(self.tree.frames()) or 'none'}"
+            )
 
     def _corrupt(self, topic: str, bag_ns: int, e: Exception) -> None:
         BagReport._inc(self.rep.corrupt, topic)
         if len(self.rep.corrupt_examples) < 10:
-            self.rep.corrupt_examples.append(f"{topic} at bag time {bag_ns / 1e9:.3f} s: {type(e).__name__}: {e}")
+            self.rep.corrupt_examples.append(
+                f"{topic} at bag time {bag_ns / 1e9:.3f} s: {type(e).__name__}: {e}"
+            )
 
     def _push(self, t_ns: int, rec) -> None:
         heapq.heappush(self.heap, (t_ns, self.seq, rec))
@@ -440,7 +471,9 @@ class _Replay:
 
     def _flush_imu(self) -> Iterator:
         if self.imu_buf_t:
-            batch = ImuBatch(np.array(self.imu_buf_t), np.array(self.imu_buf_a, dtype=np.float64).reshape(-1, 3))
+            batch = ImuBatch(
+                np.array(self.imu_buf_t), np.array(self.imu_buf_a, dtype=np.float64).reshape(-1, 3)
+            )
             self.imu_buf_t, self.imu_buf_a = [], []
             yield batch
 
@@ -477,8 +510,15 @@ class _Replay:
         updated: dict[str, int] = {}
         for ts in msg.transforms:
             tr = ts.transform
-            t = (tr.translation.x, tr.translation.y, tr.translation.z,
-                 tr.rotation.x, tr.rotation.y, tr.rotation.z, tr.rotation.w)
+            t = (
+                tr.translation.x,
+                tr.translation.y,
+                tr.translation.z,
+                tr.rotation.x,
+                tr.rotation.y,
+                tr.rotation.z,
+                tr.rotation.w,
+            )
             parent, child = _frame(ts.header.frame_id), _frame(ts.child_frame_id)
             t_ns = self._stamp(topic, ts, bag_ns)
             if not self.tree.set(parent, child, t, t_ns, static=static):
@@ -536,8 +576,9 @@ class _Replay:
         cfg = self.cfg
         self.clouds_seen += 1
         t = self._stamp(topic, msg, bag_ns)
-        cloud = decode_pointcloud2(msg, extra=self.src.cloud_fields, source=f"{topic} message at bag time "
-                                                                                 f"{bag_ns / 1e9:.3f} s")
+        cloud = decode_pointcloud2(
+            msg, extra=self.src.cloud_fields, source=f"{topic} message at bag time {bag_ns / 1e9:.3f} s"
+        )
         frame = _frame(cloud.frame_id) or cfg.map_frame
         pts = cloud.xyz
         if frame != cfg.map_frame:
@@ -594,15 +635,27 @@ class BagInfo:
         """Topics as a pandas DataFrame: topic, type, count, rate [Hz] (count / duration)."""
         import pandas as pd
 
-        rows = [{"topic": name, "type": info.msgtype, "count": info.count,
-                 "rate_hz": (info.count / self.duration if self.duration > 0 else float("nan"))}
-                for name, info in sorted(self.topics.items())]
+        rows = [
+            {
+                "topic": name,
+                "type": info.msgtype,
+                "count": info.count,
+                "rate_hz": (info.count / self.duration if self.duration > 0 else float("nan")),
+            }
+            for name, info in sorted(self.topics.items())
+        ]
         return pd.DataFrame(rows, columns=["topic", "type", "count", "rate_hz"])
 
     def to_text(self) -> str:
-        lines = [f"bag:       {self.path}", f"format:    {self.format}",
-                 f"start:     {self.start:.3f} s", f"end:       {self.end:.3f} s",
-                 f"duration:  {self.duration:.3f} s", f"messages:  {self.message_count}", "topics:"]
+        lines = [
+            f"bag:       {self.path}",
+            f"format:    {self.format}",
+            f"start:     {self.start:.3f} s",
+            f"end:       {self.end:.3f} s",
+            f"duration:  {self.duration:.3f} s",
+            f"messages:  {self.message_count}",
+            "topics:",
+        ]
         if not self.topics:
             lines.append("  (no topics)")
             return "\n".join(lines)
@@ -629,5 +682,14 @@ def bag_info(path: str | os.PathLike) -> BagInfo:
     return BagInfo(str(p), fmt, start, end, n, topics)
 
 
-__all__ = ["BagSource", "BagReport", "BagInfo", "TopicSummary", "open_bag", "bag_info", "bag_format",
-           "format_topics", "FORMATS"]
+__all__ = [
+    "BagSource",
+    "BagReport",
+    "BagInfo",
+    "TopicSummary",
+    "open_bag",
+    "bag_info",
+    "bag_format",
+    "format_topics",
+    "FORMATS",
+]

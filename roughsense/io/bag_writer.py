@@ -54,8 +54,12 @@ from roughsense.io.rosmsg import make_header, s_to_ns, typestore
 from roughsense.io.tf_tree import IDENTITY, Transform, compose, inverse
 
 #: fmt argument -> (ROS version, storage)
-WRITE_FORMATS: dict[str, tuple[int, str]] = {"ros2": (2, "sqlite3"), "ros2-sqlite3": (2, "sqlite3"),
-                                             "ros2-mcap": (2, "mcap"), "ros1": (1, "bag")}
+WRITE_FORMATS: dict[str, tuple[int, str]] = {
+    "ros2": (2, "sqlite3"),
+    "ros2-sqlite3": (2, "sqlite3"),
+    "ros2-mcap": (2, "mcap"),
+    "ros1": (1, "bag"),
+}
 
 
 @dataclass(frozen=True)
@@ -81,10 +85,18 @@ def _sort_key(rec) -> float:
     return float(rec.t)
 
 
-def ros_messages(records: Iterable, cfg: BagConfig | None = None, fmt: str = "ros2",
-                 odom_drift: Transform | Callable[[float], Transform] | None = None, imu_frame: str = "imu_link",
-                 odom_frame: str = "odom", cloud_dtype: str = "float32", twist_stamped: bool = False,
-                 write_tf: bool = True, write_odom: bool = True) -> list[BagMessage]:
+def ros_messages(
+    records: Iterable,
+    cfg: BagConfig | None = None,
+    fmt: str = "ros2",
+    odom_drift: Transform | Callable[[float], Transform] | None = None,
+    imu_frame: str = "imu_link",
+    odom_frame: str = "odom",
+    cloud_dtype: str = "float32",
+    twist_stamped: bool = False,
+    write_tf: bool = True,
+    write_odom: bool = True,
+) -> list[BagMessage]:
     """The messages :func:`write_bag` writes for ``records`` (sorted by time, stably)."""
     cfg = cfg if cfg is not None else BagConfig()
     ver = ros_version(fmt)
@@ -105,19 +117,26 @@ def ros_messages(records: Iterable, cfg: BagConfig | None = None, fmt: str = "ro
         return tuple(odom_drift(t)) if callable(odom_drift) else tuple(odom_drift)
 
     def imu_msg(t_ns: int, a) -> BagMessage:
-        m = imu_cls(header=make_header(ts, t_ns, imu_frame), orientation=quat(x=0.0, y=0.0, z=0.0, w=1.0),
-                    orientation_covariance=no_orient, angular_velocity=vec3(x=0.0, y=0.0, z=0.0),
-                    angular_velocity_covariance=no_cov,
-                    linear_acceleration=vec3(x=float(a[0]), y=float(a[1]), z=float(a[2])),
-                    linear_acceleration_covariance=no_cov)
+        m = imu_cls(
+            header=make_header(ts, t_ns, imu_frame),
+            orientation=quat(x=0.0, y=0.0, z=0.0, w=1.0),
+            orientation_covariance=no_orient,
+            angular_velocity=vec3(x=0.0, y=0.0, z=0.0),
+            angular_velocity_covariance=no_cov,
+            linear_acceleration=vec3(x=float(a[0]), y=float(a[1]), z=float(a[2])),
+            linear_acceleration_covariance=no_cov,
+        )
         return BagMessage(cfg.imu_topic, "sensor_msgs/msg/Imu", t_ns, m)
 
     def tstamped(t_ns: int, parent: str, child: str, tr: Transform):
         return T["geometry_msgs/msg/TransformStamped"](
-            header=make_header(ts, t_ns, parent), child_frame_id=child,
+            header=make_header(ts, t_ns, parent),
+            child_frame_id=child,
             transform=T["geometry_msgs/msg/Transform"](
                 translation=vec3(x=float(tr[0]), y=float(tr[1]), z=float(tr[2])),
-                rotation=quat(x=float(tr[3]), y=float(tr[4]), z=float(tr[5]), w=float(tr[6]))))
+                rotation=quat(x=float(tr[3]), y=float(tr[4]), z=float(tr[5]), w=float(tr[6])),
+            ),
+        )
 
     for rec in recs:
         if isinstance(rec, ImuSample):
@@ -132,50 +151,77 @@ def ros_messages(records: Iterable, cfg: BagConfig | None = None, fmt: str = "ro
             T_mo = drift(rec.t)
             T_ob = compose(inverse(T_mo), T_mb)
             if write_tf:
-                tf = T["tf2_msgs/msg/TFMessage"](transforms=[tstamped(t_ns, cfg.map_frame, odom_frame, T_mo),
-                                                             tstamped(t_ns, odom_frame, cfg.base_frame, T_ob)])
+                tf = T["tf2_msgs/msg/TFMessage"](
+                    transforms=[
+                        tstamped(t_ns, cfg.map_frame, odom_frame, T_mo),
+                        tstamped(t_ns, odom_frame, cfg.base_frame, T_ob),
+                    ]
+                )
                 out.append(BagMessage(cfg.tf_topic, "tf2_msgs/msg/TFMessage", t_ns, tf))
             if write_odom:
                 i = bisect.bisect_right(speed_t, rec.t) - 1
                 v = speeds[i][1] if i >= 0 else 0.0
                 cov = np.zeros(36)
                 odom = T["nav_msgs/msg/Odometry"](
-                    header=make_header(ts, t_ns, odom_frame), child_frame_id=cfg.base_frame,
+                    header=make_header(ts, t_ns, odom_frame),
+                    child_frame_id=cfg.base_frame,
                     pose=T["geometry_msgs/msg/PoseWithCovariance"](
                         pose=T["geometry_msgs/msg/Pose"](
                             position=T["geometry_msgs/msg/Point"](x=T_ob[0], y=T_ob[1], z=T_ob[2]),
-                            orientation=quat(x=T_ob[3], y=T_ob[4], z=T_ob[5], w=T_ob[6])),
-                        covariance=cov),
+                            orientation=quat(x=T_ob[3], y=T_ob[4], z=T_ob[5], w=T_ob[6]),
+                        ),
+                        covariance=cov,
+                    ),
                     twist=T["geometry_msgs/msg/TwistWithCovariance"](
-                        twist=T["geometry_msgs/msg/Twist"](linear=vec3(x=float(v), y=0.0, z=0.0),
-                                                           angular=vec3(x=0.0, y=0.0, z=0.0)),
-                        covariance=cov))
+                        twist=T["geometry_msgs/msg/Twist"](
+                            linear=vec3(x=float(v), y=0.0, z=0.0), angular=vec3(x=0.0, y=0.0, z=0.0)
+                        ),
+                        covariance=cov,
+                    ),
+                )
                 out.append(BagMessage(cfg.odom_topic, "nav_msgs/msg/Odometry", t_ns, odom))
         elif isinstance(rec, Speed):
             t_ns = s_to_ns(rec.t)
-            tw = T["geometry_msgs/msg/Twist"](linear=vec3(x=float(rec.v), y=0.0, z=0.0),
-                                              angular=vec3(x=0.0, y=0.0, z=0.0))
+            tw = T["geometry_msgs/msg/Twist"](
+                linear=vec3(x=float(rec.v), y=0.0, z=0.0), angular=vec3(x=0.0, y=0.0, z=0.0)
+            )
             if twist_stamped:
-                out.append(BagMessage(cfg.cmd_vel_topic, "geometry_msgs/msg/TwistStamped", t_ns,
-                                      T["geometry_msgs/msg/TwistStamped"](
-                                          header=make_header(ts, t_ns, cfg.base_frame), twist=tw)))
+                out.append(
+                    BagMessage(
+                        cfg.cmd_vel_topic,
+                        "geometry_msgs/msg/TwistStamped",
+                        t_ns,
+                        T["geometry_msgs/msg/TwistStamped"](
+                            header=make_header(ts, t_ns, cfg.base_frame), twist=tw
+                        ),
+                    )
+                )
             else:
                 out.append(BagMessage(cfg.cmd_vel_topic, "geometry_msgs/msg/Twist", t_ns, tw))
         elif isinstance(rec, CloudMap):
             t_ns = s_to_ns(rec.t)
             extra = rec.meta.get("fields") if isinstance(rec.meta, dict) else None
-            msg = encode_pointcloud2(ts, rec.points, t_ns=t_ns, frame_id=rec.frame or cfg.map_frame,
-                                     fields=extra or None, xyz_dtype=cloud_dtype)
+            msg = encode_pointcloud2(
+                ts,
+                rec.points,
+                t_ns=t_ns,
+                frame_id=rec.frame or cfg.map_frame,
+                fields=extra or None,
+                xyz_dtype=cloud_dtype,
+            )
             out.append(BagMessage(cfg.cloud_topic, "sensor_msgs/msg/PointCloud2", t_ns, msg))
         else:
-            raise BagError(f"write_bag: cannot write a {type(rec).__name__} record "
-                           "(expected ImuSample, ImuBatch, Pose, Speed or CloudMap)")
+            raise BagError(
+                f"write_bag: cannot write a {type(rec).__name__} record "
+                "(expected ImuSample, ImuBatch, Pose, Speed or CloudMap)"
+            )
     out.sort(key=lambda m: m.t_ns)
     return out
 
 
-def write_messages(path: str | os.PathLike, messages: Iterable[BagMessage], fmt: str = "ros2",
-                   overwrite: bool = False) -> Path:
+def write_messages(
+    path: str | os.PathLike, messages: Iterable[BagMessage], fmt: str = "ros2", overwrite: bool = False
+) -> Path:
     """Write messages (in the order given; bag time = ``BagMessage.t_ns``) to a new bag at ``path``.
 
     Message objects must come from :func:`roughsense.io.rosmsg.typestore` of the format's ROS
@@ -223,7 +269,11 @@ def _write(tmp: Path, messages: Iterable[BagMessage], ver: int, storage: str, ts
                     if m.msgtype not in ts.fielddefs:
                         raise BagError(f"write_messages: unknown message type {m.msgtype} on {m.topic}")
                     conn = conns[key] = writer.add_connection(m.topic, m.msgtype, typestore=ts)
-                data = m.msg if isinstance(m.msg, (bytes, bytearray, memoryview)) else serialize(m.msg, m.msgtype)
+                data = (
+                    m.msg
+                    if isinstance(m.msg, (bytes, bytearray, memoryview))
+                    else serialize(m.msg, m.msgtype)
+                )
                 writer.write(conn, int(m.t_ns), bytes(data))
     except BagError:
         raise
@@ -231,8 +281,15 @@ def _write(tmp: Path, messages: Iterable[BagMessage], ver: int, storage: str, ts
         raise BagError(f"cannot write bag {tmp.name}: {type(e).__name__}: {e}") from None
 
 
-def write_bag(path: str | os.PathLike, records: Iterable, cfg: BagConfig | None = None, fmt: str = "ros2",
-              extra: Iterable[BagMessage] = (), overwrite: bool = False, **options) -> Path:
+def write_bag(
+    path: str | os.PathLike,
+    records: Iterable,
+    cfg: BagConfig | None = None,
+    fmt: str = "ros2",
+    extra: Iterable[BagMessage] = (),
+    overwrite: bool = False,
+    **options,
+) -> Path:
     """Write records (ImuSample/ImuBatch, Pose, Speed, CloudMap) as a bag at ``path``.
 
     ``extra`` messages are merged in by bag time. ``options`` go to :func:`ros_messages`:

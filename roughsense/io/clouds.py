@@ -40,7 +40,9 @@ def read_cloud(path: str | os.PathLike) -> CloudFile:
         raise InputFileError(f"{p} is a folder, expected a point-cloud file ({', '.join(SUPPORTED)})")
     suffix = p.suffix.lower()
     if suffix not in SUPPORTED:
-        raise InputFileError(f"{p}: unsupported point-cloud extension '{p.suffix}' (supported: {', '.join(SUPPORTED)})")
+        raise InputFileError(
+            f"{p}: unsupported point-cloud extension '{p.suffix}' (supported: {', '.join(SUPPORTED)})"
+        )
     if p.stat().st_size == 0:
         raise InputFileError(f"point-cloud file {p} is empty (0 bytes)")
     if suffix in NUMPY_SUFFIXES:
@@ -73,8 +75,9 @@ def _read_open3d(p: Path) -> np.ndarray:
     if pts.shape[0] == 0:
         if _declares_zero_points(p):
             raise PointCloudError(f"point cloud {p} has no points")
-        raise InputFileError(f"{p} could not be read as a point cloud (Open3D found no points; is it a "
-                             f"valid {p.suffix} file?)")
+        raise InputFileError(
+            f"{p} could not be read as a point cloud (Open3D found no points; is it a valid {p.suffix} file?)"
+        )
     return pts
 
 

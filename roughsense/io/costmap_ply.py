@@ -13,7 +13,9 @@ from roughsense.io.atomic import atomic_path
 UNKNOWN_RGB = (0.75, 0.75, 0.75)
 
 
-def layer_colors(values: np.ndarray, vmin: float = 0.0, vmax: float = 1.0, cmap: str = "viridis") -> np.ndarray:
+def layer_colors(
+    values: np.ndarray, vmin: float = 0.0, vmax: float = 1.0, cmap: str = "viridis"
+) -> np.ndarray:
     """RGB in [0, 1] (n, 3) for values; NaN -> UNKNOWN_RGB."""
     from matplotlib import colormaps
 
@@ -46,10 +48,13 @@ def costmap_mesh(costmap, layer: str = "v_pc", include_unknown: bool = True, vmi
     base = np.arange(cx.size)[:, None] * 4
     tris = np.concatenate([base + [0, 1, 2], base + [0, 2, 3]], axis=1).reshape(-1, 3)
     if vmin is None:
-        vmin, vmax = (0.0, 1.0) if layer in ("v_pc", "v_imu", "v_corrected") else (np.nanmin(val), np.nanmax(val))
+        vmin, vmax = (
+            (0.0, 1.0) if layer in ("v_pc", "v_imu", "v_corrected") else (np.nanmin(val), np.nanmax(val))
+        )
     cols = np.repeat(layer_colors(val, vmin, vmax), 4, axis=0)
-    mesh = o3d.geometry.TriangleMesh(o3d.utility.Vector3dVector(verts.reshape(-1, 3)),
-                                     o3d.utility.Vector3iVector(tris.astype(np.int32)))
+    mesh = o3d.geometry.TriangleMesh(
+        o3d.utility.Vector3dVector(verts.reshape(-1, 3)), o3d.utility.Vector3iVector(tris.astype(np.int32))
+    )
     mesh.vertex_colors = o3d.utility.Vector3dVector(cols)
     mesh.compute_vertex_normals()
     return mesh

@@ -57,16 +57,17 @@ UNIT_RANGE_LAYERS = SCORE_LAYERS + ("inlier_ratio", "observed", "filled")
 FORMATS = ("nav2", "occupancy-bag", "gridmap-bag", "csv", "parquet", "npz")
 NAV2_MODES = ("raw", "scale", "trinary")
 UNKNOWN_COST = -1
-RAW_UNKNOWN_PIXEL = 255          # raw mode: any value > 100 reads as unknown
-TRINARY_UNKNOWN_PIXEL = 205      # map_saver's unknown shade: occ = 0.196, between the thresholds
+RAW_UNKNOWN_PIXEL = 255  # raw mode: any value > 100 reads as unknown
+TRINARY_UNKNOWN_PIXEL = 205  # map_saver's unknown shade: occ = 0.196, between the thresholds
 GRIDMAP_TOPIC = "/roughsense/grid_map"
 OCCUPANCY_PREFIX = "/roughsense"
 
 
 # --------------------------------------------------------------------------------------------
 # costs
-def value_range(costmap: CostMap, layer: str, vmin: float | None = None, vmax: float | None = None
-                ) -> tuple[float, float]:
+def value_range(
+    costmap: CostMap, layer: str, vmin: float | None = None, vmax: float | None = None
+) -> tuple[float, float]:
     """The [lo, hi] mapped to costs 0..100: [0, 1] for score layers, else the finite min/max."""
     a = costmap[layer]
     if vmin is None or vmax is None:
@@ -86,8 +87,9 @@ def value_range(costmap: CostMap, layer: str, vmin: float | None = None, vmax: f
     return float(vmin), float(vmax)
 
 
-def layer_costs(costmap: CostMap, layer: str, vmin: float | None = None, vmax: float | None = None
-                ) -> tuple[np.ndarray, float, float]:
+def layer_costs(
+    costmap: CostMap, layer: str, vmin: float | None = None, vmax: float | None = None
+) -> tuple[np.ndarray, float, float]:
     """Integer costs 0..100 (int16, ``[row = y, col = x]``), -1 where unknown, and the range used."""
     lo, hi = value_range(costmap, layer, vmin, vmax)
     a = costmap[layer].astype(np.float64)
@@ -142,16 +144,24 @@ class Nav2Map:
         rs = self.extra if isinstance(self.extra, dict) else {}
         layer = layer or rs.get("layer", "cost")
         lo, hi = float(rs.get("value_min", 0.0)), float(rs.get("value_max", 1.0))
-        return _grid_costmap(self.data, self.resolution, self.origin[:2], rs.get("frame", "map"),
-                             {layer: costs_to_values(self.data, lo, hi)}, {"source": str(self.image)})
+        return _grid_costmap(
+            self.data,
+            self.resolution,
+            self.origin[:2],
+            rs.get("frame", "map"),
+            {layer: costs_to_values(self.data, lo, hi)},
+            {"source": str(self.image)},
+        )
 
 
 def _grid_costmap(data, resolution, origin_xy, frame, layers, meta) -> CostMap:
     res = float(resolution)
     kx0, ky0 = origin_xy[0] / res, origin_xy[1] / res
     if abs(kx0 - round(kx0)) > 1e-6 or abs(ky0 - round(ky0)) > 1e-6:
-        raise CostMapError(f"map origin {tuple(origin_xy)} is not a multiple of the resolution {res} m: "
-                           "it does not sit on the RoughSense cell lattice")
+        raise CostMapError(
+            f"map origin {tuple(origin_xy)} is not a multiple of the resolution {res} m: "
+            "it does not sit on the RoughSense cell lattice"
+        )
     g = GridGeometry(res, (int(round(kx0)), int(round(ky0))), np.asarray(data).shape, frame)
     return CostMap(g, layers, meta)
 
@@ -166,9 +176,16 @@ def nav2_paths(path: str | os.PathLike, layer: str, image_suffix: str) -> tuple[
     return p.parent / (p.name + ".yaml"), p.parent / (p.name + image_suffix)
 
 
-def write_nav2(costmap: CostMap, path: str | os.PathLike, layer: str | None = None, mode: str = "raw",
-               vmin: float | None = None, vmax: float | None = None, occupied_thresh: float = 0.65,
-               free_thresh: float = 0.25) -> Nav2Files:
+def write_nav2(
+    costmap: CostMap,
+    path: str | os.PathLike,
+    layer: str | None = None,
+    mode: str = "raw",
+    vmin: float | None = None,
+    vmax: float | None = None,
+    occupied_thresh: float = 0.65,
+    free_thresh: float = 0.25,
+) -> Nav2Files:
     """Write one layer as Nav2 ``map_server`` files (YAML + image), atomically.
 
     ``mode="raw"`` (default): an 8-bit PGM whose pixel is the cost 0..100 and 255 where unknown;
@@ -181,8 +198,10 @@ def write_nav2(costmap: CostMap, path: str | os.PathLike, layer: str | None = No
     if mode not in NAV2_MODES:
         raise CostMapError(f"Nav2 mode '{mode}': expected one of {', '.join(NAV2_MODES)}")
     if not (0.0 <= free_thresh < occupied_thresh <= 1.0):
-        raise CostMapError(f"Nav2 thresholds: expected 0 <= free_thresh ({free_thresh}) < occupied_thresh "
-                           f"({occupied_thresh}) <= 1")
+        raise CostMapError(
+            f"Nav2 thresholds: expected 0 <= free_thresh ({free_thresh}) < occupied_thresh "
+            f"({occupied_thresh}) <= 1"
+        )
     layer = _check_layer(costmap, layer)
     cost, lo, hi = layer_costs(costmap, layer, vmin, vmax)
     g = costmap.geometry
@@ -315,15 +334,27 @@ def read_nav2(yaml_path: str | os.PathLike) -> Nav2Map:
     if mode == "trinary":
         cell = np.where(occ > occ_th, 100, np.where(occ < free_th, 0, -1))
     elif mode == "scale":
-        cell = np.where(occ > occ_th, 100, np.where(occ < free_th, 0,
-                                                       np.rint((occ - free_th) / (occ_th - free_th) * 100.0)))
+        cell = np.where(
+            occ > occ_th,
+            100,
+            np.where(occ < free_th, 0, np.rint((occ - free_th) / (occ_th - free_th) * 100.0)),
+        )
         cell = np.where(alpha < 255, -1, cell)
     else:
         v = np.round(shade * 255.0)
         cell = np.where((v >= 0) & (v <= 100), v, -1)
     data = np.flipud(cell).astype(np.int8)
-    return Nav2Map(data, float(doc["resolution"]), tuple(float(o) for o in origin), mode, negate, occ_th, free_th,
-                   img_path, doc.get("roughsense") or {})
+    return Nav2Map(
+        data,
+        float(doc["resolution"]),
+        tuple(float(o) for o in origin),
+        mode,
+        negate,
+        occ_th,
+        free_th,
+        img_path,
+        doc.get("roughsense") or {},
+    )
 
 
 # --------------------------------------------------------------------------------------------
@@ -377,14 +408,18 @@ def ros2_typestore():
 
 def _header(ts, stamp_ns: int, frame: str):
     T = ts.types
-    stamp = T["builtin_interfaces/msg/Time"](sec=int(stamp_ns // 1_000_000_000), nanosec=int(stamp_ns % 1_000_000_000))
+    stamp = T["builtin_interfaces/msg/Time"](
+        sec=int(stamp_ns // 1_000_000_000), nanosec=int(stamp_ns % 1_000_000_000)
+    )
     return T["std_msgs/msg/Header"](stamp=stamp, frame_id=frame), stamp
 
 
 def _pose(ts, x: float, y: float, z: float = 0.0):
     T = ts.types
-    return T["geometry_msgs/msg/Pose"](position=T["geometry_msgs/msg/Point"](x=float(x), y=float(y), z=float(z)),
-                                       orientation=T["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0))
+    return T["geometry_msgs/msg/Pose"](
+        position=T["geometry_msgs/msg/Point"](x=float(x), y=float(y), z=float(z)),
+        orientation=T["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0),
+    )
 
 
 def occupancy_grid_msg(costmap: CostMap, layer: str, stamp_ns: int = 0, vmin=None, vmax=None, ts=None):
@@ -394,9 +429,17 @@ def occupancy_grid_msg(costmap: CostMap, layer: str, stamp_ns: int = 0, vmin=Non
     cost, lo, hi = layer_costs(costmap, layer, vmin, vmax)
     g = costmap.geometry
     header, stamp = _header(ts, stamp_ns, g.frame)
-    info = T["nav_msgs/msg/MapMetaData"](map_load_time=stamp, resolution=float(g.resolution), width=g.nx, height=g.ny,
-                                         origin=_pose(ts, *g.origin))
-    return T["nav_msgs/msg/OccupancyGrid"](header=header, info=info, data=cost.astype(np.int8).ravel()), (lo, hi)
+    info = T["nav_msgs/msg/MapMetaData"](
+        map_load_time=stamp,
+        resolution=float(g.resolution),
+        width=g.nx,
+        height=g.ny,
+        origin=_pose(ts, *g.origin),
+    )
+    return T["nav_msgs/msg/OccupancyGrid"](header=header, info=info, data=cost.astype(np.int8).ravel()), (
+        lo,
+        hi,
+    )
 
 
 def gridmap_msg(costmap: CostMap, layers=None, stamp_ns: int = 0, ts=None):
@@ -414,18 +457,37 @@ def gridmap_msg(costmap: CostMap, layers=None, stamp_ns: int = 0, ts=None):
         _check_layer(costmap, n)
     header, _ = _header(ts, stamp_ns, g.frame)
     lx, ly = g.nx * g.resolution, g.ny * g.resolution
-    info = T["grid_map_msgs/msg/GridMapInfo"](resolution=float(g.resolution), length_x=lx, length_y=ly,
-                                              pose=_pose(ts, g.origin[0] + lx / 2.0, g.origin[1] + ly / 2.0))
-    Dim, Layout, F32 = (T["std_msgs/msg/MultiArrayDimension"], T["std_msgs/msg/MultiArrayLayout"],
-                        T["std_msgs/msg/Float32MultiArray"])
+    info = T["grid_map_msgs/msg/GridMapInfo"](
+        resolution=float(g.resolution),
+        length_x=lx,
+        length_y=ly,
+        pose=_pose(ts, g.origin[0] + lx / 2.0, g.origin[1] + ly / 2.0),
+    )
+    Dim, Layout, F32 = (
+        T["std_msgs/msg/MultiArrayDimension"],
+        T["std_msgs/msg/MultiArrayLayout"],
+        T["std_msgs/msg/Float32MultiArray"],
+    )
     data = []
     for n in names:
         m = costmap[n][::-1, ::-1].T  # (size_x, size_y): M[i, j] = A[ny-1-j, nx-1-i]
-        layout = Layout(dim=[Dim(label="column_index", size=g.ny, stride=g.nx * g.ny),
-                             Dim(label="row_index", size=g.nx, stride=g.nx)], data_offset=0)
+        layout = Layout(
+            dim=[
+                Dim(label="column_index", size=g.ny, stride=g.nx * g.ny),
+                Dim(label="row_index", size=g.nx, stride=g.nx),
+            ],
+            data_offset=0,
+        )
         data.append(F32(layout=layout, data=np.ascontiguousarray(m.ravel(order="F"), dtype=np.float32)))
-    return T["grid_map_msgs/msg/GridMap"](header=header, info=info, layers=names, basic_layers=[], data=data,
-                                         outer_start_index=0, inner_start_index=0)
+    return T["grid_map_msgs/msg/GridMap"](
+        header=header,
+        info=info,
+        layers=names,
+        basic_layers=[],
+        data=data,
+        outer_start_index=0,
+        inner_start_index=0,
+    )
 
 
 def costmap_from_gridmap(msg) -> CostMap:
@@ -439,27 +501,40 @@ def costmap_from_gridmap(msg) -> CostMap:
     for name, arr in zip(msg.layers, msg.data):
         dims = arr.layout.dim
         if len(dims) != 2 or dims[0].label != "column_index":
-            raise CostMapError(f"GridMap layer '{name}': expected a column-major 2-D array (dim[0] 'column_index')")
+            raise CostMapError(
+                f"GridMap layer '{name}': expected a column-major 2-D array (dim[0] 'column_index')"
+            )
         size_y, size_x = int(dims[0].size), int(dims[1].size)
         if (size_x, size_y) != (nx, ny):
             raise CostMapError(f"GridMap layer '{name}': {size_x} x {size_y} cells, info says {nx} x {ny}")
         m = np.asarray(arr.data, np.float32).reshape((size_x, size_y), order="F")
         m = np.roll(m, (-int(msg.outer_start_index), -int(msg.inner_start_index)), axis=(0, 1))
         layers[name] = m.T[::-1, ::-1]
-    return _grid_costmap(np.empty((ny, nx)), res, (x0, y0), msg.header.frame_id, layers, {"source": "grid_map_msgs/GridMap"})
+    return _grid_costmap(
+        np.empty((ny, nx)), res, (x0, y0), msg.header.frame_id, layers, {"source": "grid_map_msgs/GridMap"}
+    )
 
 
 def costmap_from_occupancy(msg, layer: str = "cost", vmin: float = 0.0, vmax: float = 1.0) -> CostMap:
     """A one-layer CostMap of an OccupancyGrid (value = vmin + cost / 100 * (vmax - vmin))."""
     info = msg.info
     data = np.asarray(msg.data, np.int8).reshape(int(info.height), int(info.width))
-    return _grid_costmap(data, float(info.resolution), (info.origin.position.x, info.origin.position.y),
-                         msg.header.frame_id, {layer: costs_to_values(data, vmin, vmax)},
-                         {"source": "nav_msgs/OccupancyGrid"})
+    return _grid_costmap(
+        data,
+        float(info.resolution),
+        (info.origin.position.x, info.origin.position.y),
+        msg.header.frame_id,
+        {layer: costs_to_values(data, vmin, vmax)},
+        {"source": "nav_msgs/OccupancyGrid"},
+    )
 
 
-def _write_bag(path: str | os.PathLike, messages: list[tuple[str, str, int, object]], overwrite: bool,
-               storage: str = "sqlite3") -> Path:
+def _write_bag(
+    path: str | os.PathLike,
+    messages: list[tuple[str, str, int, object]],
+    overwrite: bool,
+    storage: str = "sqlite3",
+) -> Path:
     """Write (topic, msgtype, t_ns, msg) to a new ROS 2 bag folder, moved into place when complete."""
     from rosbags.rosbag2 import StoragePlugin, Writer
 
@@ -501,8 +576,15 @@ def occupancy_layers(costmap: CostMap, layers=None) -> list[str]:
     return present or costmap.names
 
 
-def write_occupancy_bag(costmap: CostMap, path: str | os.PathLike, layers=None, stamp_ns: int | None = None,
-                        prefix: str = OCCUPANCY_PREFIX, overwrite: bool = False, storage: str = "sqlite3") -> Path:
+def write_occupancy_bag(
+    costmap: CostMap,
+    path: str | os.PathLike,
+    layers=None,
+    stamp_ns: int | None = None,
+    prefix: str = OCCUPANCY_PREFIX,
+    overwrite: bool = False,
+    storage: str = "sqlite3",
+) -> Path:
     """A ROS 2 bag with one ``nav_msgs/msg/OccupancyGrid`` per layer on ``PREFIX/<layer>``."""
     t = _stamp(stamp_ns)
     msgs = []
@@ -512,12 +594,20 @@ def write_occupancy_bag(costmap: CostMap, path: str | os.PathLike, layers=None, 
     return _write_bag(path, msgs, overwrite, storage)
 
 
-def write_gridmap_bag(costmap: CostMap, path: str | os.PathLike, layers=None, stamp_ns: int | None = None,
-                      topic: str = GRIDMAP_TOPIC, overwrite: bool = False, storage: str = "sqlite3") -> Path:
+def write_gridmap_bag(
+    costmap: CostMap,
+    path: str | os.PathLike,
+    layers=None,
+    stamp_ns: int | None = None,
+    topic: str = GRIDMAP_TOPIC,
+    overwrite: bool = False,
+    storage: str = "sqlite3",
+) -> Path:
     """A ROS 2 bag with one ``grid_map_msgs/msg/GridMap`` (all layers by default) on ``topic``."""
     t = _stamp(stamp_ns)
-    return _write_bag(path, [(topic, "grid_map_msgs/msg/GridMap", t, gridmap_msg(costmap, layers, t))],
-                      overwrite, storage)
+    return _write_bag(
+        path, [(topic, "grid_map_msgs/msg/GridMap", t, gridmap_msg(costmap, layers, t))], overwrite, storage
+    )
 
 
 def read_bag_costmaps(path: str | os.PathLike) -> dict[str, CostMap]:
@@ -531,8 +621,11 @@ def read_bag_costmaps(path: str | os.PathLike) -> dict[str, CostMap]:
     out: dict[str, CostMap] = {}
     try:
         with AnyReader([p], default_typestore=ros2_typestore()) as reader:
-            want = [c for c in reader.connections
-                    if c.msgtype in ("nav_msgs/msg/OccupancyGrid", "grid_map_msgs/msg/GridMap")]
+            want = [
+                c
+                for c in reader.connections
+                if c.msgtype in ("nav_msgs/msg/OccupancyGrid", "grid_map_msgs/msg/GridMap")
+            ]
             for conn, _t, raw in reader.messages(connections=want):
                 msg = reader.deserialize(raw, conn.msgtype)
                 if conn.msgtype == "grid_map_msgs/msg/GridMap":
@@ -548,8 +641,9 @@ def read_bag_costmaps(path: str | os.PathLike) -> dict[str, CostMap]:
 
 # --------------------------------------------------------------------------------------------
 # tables and one entry point
-def write_table(costmap: CostMap, path: str | os.PathLike, fmt: str | None = None, known_only: str | None = None
-                ) -> Path:
+def write_table(
+    costmap: CostMap, path: str | os.PathLike, fmt: str | None = None, known_only: str | None = None
+) -> Path:
     """One row per cell (row, col, kx, ky, x, y [m], every layer) as CSV or Parquet (atomic)."""
     p = Path(path)
     fmt = fmt or ("parquet" if p.suffix.lower() in (".parquet", ".pq") else "csv")
@@ -592,8 +686,14 @@ def _default_suffix(fmt: str) -> str:
     return {"csv": ".csv", "parquet": ".parquet", "npz": ".npz"}.get(fmt, "")
 
 
-def export(costmap: CostMap, fmt: str, path: str | os.PathLike, layer: str | None = None, overwrite: bool = True,
-           **kw) -> list[Path]:
+def export(
+    costmap: CostMap,
+    fmt: str,
+    path: str | os.PathLike,
+    layer: str | None = None,
+    overwrite: bool = True,
+    **kw,
+) -> list[Path]:
     """Write ``costmap`` in one of :data:`FORMATS`; returns the files/folders written.
 
     ``layer`` picks the layer for ``nav2`` (default: the map's default layer), limits
@@ -619,7 +719,26 @@ def export(costmap: CostMap, fmt: str, path: str | os.PathLike, layer: str | Non
     return [write_table(costmap, p, fmt, **kw)]
 
 
-__all__ = ["FORMATS", "NAV2_MODES", "SCORE_LAYERS", "Nav2Files", "Nav2Map", "value_range", "layer_costs",
-           "costs_to_values", "write_nav2", "read_nav2", "ros2_typestore", "occupancy_grid_msg", "gridmap_msg",
-           "costmap_from_gridmap", "costmap_from_occupancy", "write_occupancy_bag", "write_gridmap_bag",
-           "read_bag_costmaps", "write_table", "read_table", "export"]
+__all__ = [
+    "FORMATS",
+    "NAV2_MODES",
+    "SCORE_LAYERS",
+    "Nav2Files",
+    "Nav2Map",
+    "value_range",
+    "layer_costs",
+    "costs_to_values",
+    "write_nav2",
+    "read_nav2",
+    "ros2_typestore",
+    "occupancy_grid_msg",
+    "gridmap_msg",
+    "costmap_from_gridmap",
+    "costmap_from_occupancy",
+    "write_occupancy_bag",
+    "write_gridmap_bag",
+    "read_bag_costmaps",
+    "write_table",
+    "read_table",
+    "export",
+]

@@ -40,8 +40,8 @@ from roughsense.errors import ImuDataError, InputFileError
 
 TIME_SCALE = {"s": 1.0, "ms": 1e-3, "us": 1e-6, "ns": 1e-9}
 ACCEL_SCALE = {"m/s^2": 1.0, "g": 9.80665}
-MAX_NAN_FRACTION = 0.5   # more rows unusable than this: the columns or units are wrong, not a few bad samples
-SPEED_HOLD_WARN = 1.0    # s of IMU log beyond the speed log's ends before a warning
+MAX_NAN_FRACTION = 0.5  # more rows unusable than this: the columns or units are wrong, not a few bad samples
+SPEED_HOLD_WARN = 1.0  # s of IMU log beyond the speed log's ends before a warning
 
 
 class ImuDataWarning(UserWarning):
@@ -53,29 +53,37 @@ class CsvReport:
     """What a reader found in one CSV file and what it did about it."""
 
     path: str
-    kind: str                       # "imu" or "speed"
-    n_rows: int = 0                 # data rows in the file
-    n_used: int = 0                 # rows returned
-    n_nan: int = 0                  # rows dropped for NaN / non-numeric values
-    n_duplicates: int = 0           # rows dropped for a repeated stamp
+    kind: str  # "imu" or "speed"
+    n_rows: int = 0  # data rows in the file
+    n_used: int = 0  # rows returned
+    n_nan: int = 0  # rows dropped for NaN / non-numeric values
+    n_duplicates: int = 0  # rows dropped for a repeated stamp
     n_duplicates_differing: int = 0  # ... of which had other values than the kept row
-    n_out_of_order: int = 0         # backward steps repaired by sorting
-    gaps: list = field(default_factory=list)   # [(t_before, t_after)] [s] steps longer than max_gap
-    rate_hz: float = float("nan")   # measured: 1 / median step
+    n_out_of_order: int = 0  # backward steps repaired by sorting
+    gaps: list = field(default_factory=list)  # [(t_before, t_after)] [s] steps longer than max_gap
+    rate_hz: float = float("nan")  # measured: 1 / median step
     nominal_rate_hz: float | None = None
     t_start: float = float("nan")
     t_end: float = float("nan")
     warnings: list = field(default_factory=list)
 
     def summary(self) -> str:
-        s = (f"{self.path}: {self.n_used} of {self.n_rows} rows, {self.t_start:.3f}-{self.t_end:.3f} s, "
-             f"{self.rate_hz:.4g} Hz")
+        s = (
+            f"{self.path}: {self.n_used} of {self.n_rows} rows, {self.t_start:.3f}-{self.t_end:.3f} s, "
+            f"{self.rate_hz:.4g} Hz"
+        )
         if self.nominal_rate_hz:
             s += f" (configured {self.nominal_rate_hz:g} Hz)"
-        extras = [f"{n} {what}" for n, what in [(self.n_nan, "NaN rows dropped"),
-                                                 (self.n_duplicates, "duplicates dropped"),
-                                                 (self.n_out_of_order, "out-of-order stamps sorted"),
-                                                 (len(self.gaps), "gaps")] if n]
+        extras = [
+            f"{n} {what}"
+            for n, what in [
+                (self.n_nan, "NaN rows dropped"),
+                (self.n_duplicates, "duplicates dropped"),
+                (self.n_out_of_order, "out-of-order stamps sorted"),
+                (len(self.gaps), "gaps"),
+            ]
+            if n
+        ]
         return s + (": " + ", ".join(extras) if extras else "")
 
     def _warn(self, msg: str) -> None:
@@ -132,7 +140,9 @@ def _read_table(path, kind: str):
     except pd.errors.EmptyDataError:
         raise InputFileError(f"{kind} CSV file {p} is empty") from None
     except (pd.errors.ParserError, UnicodeDecodeError) as e:
-        raise InputFileError(f"{kind} CSV file {p} cannot be parsed as CSV: {str(e).splitlines()[0]}") from None
+        raise InputFileError(
+            f"{kind} CSV file {p} cannot be parsed as CSV: {str(e).splitlines()[0]}"
+        ) from None
     df.columns = [str(c).strip() for c in df.columns]
     if len(df) == 0:
         raise InputFileError(f"{kind} CSV file {p} has a header but no data rows")
@@ -142,8 +152,10 @@ def _read_table(path, kind: str):
 def _require(df, cols, path, key: str):
     missing = [c for c in cols if c not in df.columns]
     if missing:
-        raise ImuDataError(f"{path}: column {', '.join(map(repr, missing))} not found (set {key}; the file has "
-                           f"columns {', '.join(map(repr, df.columns))})")
+        raise ImuDataError(
+            f"{path}: column {', '.join(map(repr, missing))} not found (set {key}; the file has "
+            f"columns {', '.join(map(repr, df.columns))})"
+        )
 
 
 def _to_seconds(col, unit: str) -> np.ndarray:
@@ -165,10 +177,14 @@ def _clean(t: np.ndarray, values: np.ndarray, rep: CsvReport, max_gap: float, wh
     rep.n_nan = int(n - ok.sum())
     if rep.n_nan:
         if rep.n_nan > MAX_NAN_FRACTION * n or ok.sum() < 2:
-            raise ImuDataError(f"{rep.path}: {rep.n_nan} of {n} rows have NaN or non-numeric {what} values "
-                               "(wrong columns or a corrupt file?)")
+            raise ImuDataError(
+                f"{rep.path}: {rep.n_nan} of {n} rows have NaN or non-numeric {what} values "
+                "(wrong columns or a corrupt file?)"
+            )
         first = int(np.flatnonzero(~ok)[0])
-        rep._warn(f"{rep.path}: dropped {rep.n_nan} rows with NaN or non-numeric values (first at data row {first})")
+        rep._warn(
+            f"{rep.path}: dropped {rep.n_nan} rows with NaN or non-numeric values (first at data row {first})"
+        )
         t, values = t[ok], values[ok]
     if t.shape[0] < 2:
         raise ImuDataError(f"{rep.path}: only {t.shape[0]} usable row(s); at least 2 are needed")
@@ -177,21 +193,27 @@ def _clean(t: np.ndarray, values: np.ndarray, rep: CsvReport, max_gap: float, wh
     if back.size:
         worst = int(back[np.argmin(d[back])])
         if -d[worst] > max_gap:
-            raise ImuDataError(f"{rep.path}: time goes back by {-d[worst]:.6g} s at data row {worst + 1} "
-                               f"(t = {t[worst]:.6f} -> {t[worst + 1]:.6f} s): two logs concatenated or a clock "
-                               "reset? Split the file; only reorderings within imu.max_gap are sorted")
+            raise ImuDataError(
+                f"{rep.path}: time goes back by {-d[worst]:.6g} s at data row {worst + 1} "
+                f"(t = {t[worst]:.6f} -> {t[worst + 1]:.6f} s): two logs concatenated or a clock "
+                "reset? Split the file; only reorderings within imu.max_gap are sorted"
+            )
         rep.n_out_of_order = int(back.size)
         order = np.argsort(t, kind="stable")
         t, values = t[order], values[order]
-        rep._warn(f"{rep.path}: {back.size} time stamps out of order (at most {-d[worst]:.3g} s back); sorted")
+        rep._warn(
+            f"{rep.path}: {back.size} time stamps out of order (at most {-d[worst]:.3g} s back); sorted"
+        )
     dup = np.concatenate([[False], np.diff(t) == 0])
     if dup.any():
         prev_idx = np.maximum.accumulate(np.where(~dup, np.arange(t.shape[0]), 0))
         differing = int(np.any(values[dup] != values[prev_idx[dup]], axis=1).sum())
         rep.n_duplicates = int(dup.sum())
         rep.n_duplicates_differing = differing
-        rep._warn(f"{rep.path}: {rep.n_duplicates} rows repeat an earlier time stamp ({differing} with other "
-                  "values); kept the first row of each stamp")
+        rep._warn(
+            f"{rep.path}: {rep.n_duplicates} rows repeat an earlier time stamp ({differing} with other "
+            "values); kept the first row of each stamp"
+        )
         t, values = t[~dup], values[~dup]
     if t.shape[0] < 2:
         raise ImuDataError(f"{rep.path}: only {t.shape[0]} distinct time stamp(s); at least 2 are needed")
@@ -232,14 +254,18 @@ def read_imu_csv(path: str | os.PathLike, csv_cfg=None, imu_cfg=None) -> ImuLog:
             alt = rep.rate_hz * TIME_SCALE[csv_cfg.time_unit] / sc
             if unit != csv_cfg.time_unit and abs(alt / nominal - 1.0) <= imu_cfg.rate_tolerance:
                 hint = f"; with imu_csv.time_unit = '{unit}' it would be {alt:.4g} Hz"
-        raise ImuDataError(f"{path}: measured sample rate {rep.rate_hz:.4g} Hz differs from imu.sample_rate = "
-                           f"{nominal:g} Hz by {100 * dev:+.0f} % (limit imu.rate_tolerance = "
-                           f"{100 * imu_cfg.rate_tolerance:g} %): set imu.sample_rate (BorealTC: configs/borealtc.yaml)"
-                           f" or check imu_csv.time_unit = '{csv_cfg.time_unit}'{hint}")
+        raise ImuDataError(
+            f"{path}: measured sample rate {rep.rate_hz:.4g} Hz differs from imu.sample_rate = "
+            f"{nominal:g} Hz by {100 * dev:+.0f} % (limit imu.rate_tolerance = "
+            f"{100 * imu_cfg.rate_tolerance:g} %): set imu.sample_rate (BorealTC: configs/borealtc.yaml)"
+            f" or check imu_csv.time_unit = '{csv_cfg.time_unit}'{hint}"
+        )
     if rep.gaps:
         longest = max(rep.gaps, key=lambda g: g[1] - g[0])
-        rep._warn(f"{path}: {len(rep.gaps)} gap(s) longer than imu.max_gap = {imu_cfg.max_gap:g} s (longest "
-                  f"{longest[1] - longest[0]:.3g} s at t = {longest[0]:.3f} s); the filter restarts after each")
+        rep._warn(
+            f"{path}: {len(rep.gaps)} gap(s) longer than imu.max_gap = {imu_cfg.max_gap:g} s (longest "
+            f"{longest[1] - longest[0]:.3g} s at t = {longest[0]:.3f} s); the filter restarts after each"
+        )
     return ImuLog(t=t, acc=np.ascontiguousarray(acc), report=rep)
 
 
@@ -268,13 +294,17 @@ def speed_for(imu: ImuLog, speed: SpeedLog) -> np.ndarray:
     from roughsense.core.vibration import speed_at
 
     if speed.t[-1] < imu.t[0] or speed.t[0] > imu.t[-1]:
-        raise ImuDataError(f"{speed.report.path} covers {speed.t[0]:.3f}-{speed.t[-1]:.3f} s but "
-                           f"{imu.report.path} covers {imu.t[0]:.3f}-{imu.t[-1]:.3f} s: no overlap (different "
-                           "clocks or time units? see imu_csv.time_unit / imu_csv.speed_time_unit)")
+        raise ImuDataError(
+            f"{speed.report.path} covers {speed.t[0]:.3f}-{speed.t[-1]:.3f} s but "
+            f"{imu.report.path} covers {imu.t[0]:.3f}-{imu.t[-1]:.3f} s: no overlap (different "
+            "clocks or time units? see imu_csv.time_unit / imu_csv.speed_time_unit)"
+        )
     before, after = speed.t[0] - imu.t[0], imu.t[-1] - speed.t[-1]
     if max(before, after) > SPEED_HOLD_WARN:
-        msg = (f"{speed.report.path} covers {speed.t[0]:.3f}-{speed.t[-1]:.3f} s, the IMU log "
-               f"{imu.t[0]:.3f}-{imu.t[-1]:.3f} s: the speed is held at its end values outside")
+        msg = (
+            f"{speed.report.path} covers {speed.t[0]:.3f}-{speed.t[-1]:.3f} s, the IMU log "
+            f"{imu.t[0]:.3f}-{imu.t[-1]:.3f} s: the speed is held at its end values outside"
+        )
         speed.report._warn(msg)
     return speed_at(imu.t, speed.t, speed.v)
 
@@ -294,5 +324,16 @@ def load_imu_run(imu_path, speed_path=None, cfg=None, constant_speed: float | No
     return ImuRun(imu=imu, speed=np.full(len(imu), v))
 
 
-__all__ = ["ImuDataWarning", "CsvReport", "ImuLog", "SpeedLog", "ImuRun", "read_imu_csv", "read_speed_csv",
-           "speed_for", "load_imu_run", "TIME_SCALE", "ACCEL_SCALE"]
+__all__ = [
+    "ImuDataWarning",
+    "CsvReport",
+    "ImuLog",
+    "SpeedLog",
+    "ImuRun",
+    "read_imu_csv",
+    "read_speed_csv",
+    "speed_for",
+    "load_imu_run",
+    "TIME_SCALE",
+    "ACCEL_SCALE",
+]

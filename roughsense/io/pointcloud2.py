@@ -27,12 +27,26 @@ from roughsense.io.rosmsg import make_header, stamp_ns
 
 #: PointField datatype code -> numpy type (sensor_msgs/PointField constants).
 DATATYPES: dict[int, np.dtype] = {
-    1: np.dtype(np.int8), 2: np.dtype(np.uint8), 3: np.dtype(np.int16), 4: np.dtype(np.uint16),
-    5: np.dtype(np.int32), 6: np.dtype(np.uint32), 7: np.dtype(np.float32), 8: np.dtype(np.float64),
+    1: np.dtype(np.int8),
+    2: np.dtype(np.uint8),
+    3: np.dtype(np.int16),
+    4: np.dtype(np.uint16),
+    5: np.dtype(np.int32),
+    6: np.dtype(np.uint32),
+    7: np.dtype(np.float32),
+    8: np.dtype(np.float64),
 }
 #: PointField datatype names.
-DATATYPE_NAMES: dict[int, str] = {1: "INT8", 2: "UINT8", 3: "INT16", 4: "UINT16", 5: "INT32", 6: "UINT32",
-                                  7: "FLOAT32", 8: "FLOAT64"}
+DATATYPE_NAMES: dict[int, str] = {
+    1: "INT8",
+    2: "UINT8",
+    3: "INT16",
+    4: "UINT16",
+    5: "INT32",
+    6: "UINT32",
+    7: "FLOAT32",
+    8: "FLOAT64",
+}
 _CODE_OF: dict[str, int] = {np.dtype(v).name: k for k, v in DATATYPES.items()}
 
 
@@ -61,7 +75,9 @@ def field_table(msg) -> list[tuple[str, int, int, int]]:
     return [(str(f.name), int(f.offset), int(f.datatype), int(f.count)) for f in msg.fields]
 
 
-def decode_pointcloud2(msg, extra: tuple[str, ...] | list[str] = (), source: str = "PointCloud2") -> DecodedCloud:
+def decode_pointcloud2(
+    msg, extra: tuple[str, ...] | list[str] = (), source: str = "PointCloud2"
+) -> DecodedCloud:
     """Decode x, y, z (and the ``extra`` fields that exist) of a PointCloud2 message to float64.
 
     ``source`` names the message in errors (e.g. ``"/cloud_map message at 12.3 s"``). Raises
@@ -80,11 +96,17 @@ def decode_pointcloud2(msg, extra: tuple[str, ...] | list[str] = (), source: str
     by_name = {t[0]: t for t in table}
     missing = [n for n in ("x", "y", "z") if n not in by_name]
     if missing:
-        raise PointCloudError(f"{source}: no field {'/'.join(missing)} in the field table "
-                              f"(fields: {', '.join(names) or 'none'}); expected x, y, z")
+        raise PointCloudError(
+            f"{source}: no field {'/'.join(missing)} in the field table "
+            f"(fields: {', '.join(names) or 'none'}); expected x, y, z"
+        )
     n = height * width
     data = msg.data
-    buf = np.frombuffer(data, dtype=np.uint8) if not isinstance(data, np.ndarray) else data.reshape(-1).view(np.uint8)
+    buf = (
+        np.frombuffer(data, dtype=np.uint8)
+        if not isinstance(data, np.ndarray)
+        else data.reshape(-1).view(np.uint8)
+    )
     if n == 0:
         return DecodedCloud(np.zeros((0, 3)), {}, 0, 0, _frame(msg), _stamp(msg))
     if step <= 0:
@@ -93,18 +115,24 @@ def decode_pointcloud2(msg, extra: tuple[str, ...] | list[str] = (), source: str
         raise PointCloudError(f"{source}: row_step = {row_step} < width * point_step = {width} * {step}")
     need = (height - 1) * row_step + width * step
     if buf.size < need:
-        raise PointCloudError(f"{source}: data has {buf.size} bytes, expected at least {need} "
-                              f"(height {height}, width {width}, point_step {step}, row_step {row_step})")
+        raise PointCloudError(
+            f"{source}: data has {buf.size} bytes, expected at least {need} "
+            f"(height {height}, width {width}, point_step {step}, row_step {row_step})"
+        )
     wanted = ["x", "y", "z"] + [e for e in extra if e in by_name and e not in ("x", "y", "z")]
     for name in wanted:
         _, off, dt, count = by_name[name]
         if dt not in DATATYPES:
-            raise PointCloudError(f"{source}: field '{name}' has datatype {dt}, expected 1..8 (INT8..FLOAT64)")
+            raise PointCloudError(
+                f"{source}: field '{name}' has datatype {dt}, expected 1..8 (INT8..FLOAT64)"
+            )
         if count < 1:
             raise PointCloudError(f"{source}: field '{name}' has count {count}, expected >= 1")
         if off < 0 or off + DATATYPES[dt].itemsize * count > step:
-            raise PointCloudError(f"{source}: field '{name}' (offset {off}, {DATATYPE_NAMES[dt]} x {count}) "
-                                  f"does not fit in point_step {step}")
+            raise PointCloudError(
+                f"{source}: field '{name}' (offset {off}, {DATATYPE_NAMES[dt]} x {count}) "
+                f"does not fit in point_step {step}"
+            )
     # one strided view per field: rows at row_step, points at point_step
     base = np.ascontiguousarray(buf[:need]) if not buf.flags.c_contiguous else buf
 
@@ -139,9 +167,20 @@ def _stamp(msg) -> int:
     return stamp_ns(hdr.stamp) if hdr is not None else 0
 
 
-def encode_pointcloud2(ts, xyz, t_ns: int = 0, frame_id: str = "map", fields: dict | None = None,
-                       dtypes: dict | None = None, xyz_dtype: str = "float32", big_endian: bool = False,
-                       padding: int = 0, height: int = 1, row_padding: int = 0, is_dense: bool | None = None):
+def encode_pointcloud2(
+    ts,
+    xyz,
+    t_ns: int = 0,
+    frame_id: str = "map",
+    fields: dict | None = None,
+    dtypes: dict | None = None,
+    xyz_dtype: str = "float32",
+    big_endian: bool = False,
+    padding: int = 0,
+    height: int = 1,
+    row_padding: int = 0,
+    is_dense: bool | None = None,
+):
     """A ``sensor_msgs/msg/PointCloud2`` message of typestore ``ts`` holding points ``xyz`` (n, 3).
 
     ``fields``: extra per-point fields ``{name: (n,) array}``, typed by ``dtypes`` (numpy names:
@@ -162,18 +201,23 @@ def encode_pointcloud2(ts, xyz, t_ns: int = 0, frame_id: str = "map", fields: di
     order = ">" if big_endian else "<"
     names, formats, offsets = [], [], []
     off = 0
-    for name, dt in [("x", xyz_dtype), ("y", xyz_dtype), ("z", xyz_dtype)] + \
-            [(k, dtypes.get(k, "float32")) for k in fields]:
+    for name, dt in [("x", xyz_dtype), ("y", xyz_dtype), ("z", xyz_dtype)] + [
+        (k, dtypes.get(k, "float32")) for k in fields
+    ]:
         d = np.dtype(dt)
         if d.name not in _CODE_OF:
-            raise PointCloudError(f"encode_pointcloud2: field '{name}' dtype {d.name} is not a PointField datatype")
+            raise PointCloudError(
+                f"encode_pointcloud2: field '{name}' dtype {d.name} is not a PointField datatype"
+            )
         off = (off + d.itemsize - 1) // d.itemsize * d.itemsize
         names.append(name)
         formats.append(d.newbyteorder(order))
         offsets.append(off)
         off += d.itemsize
     step = off + int(padding)
-    rec = np.zeros(n, dtype=np.dtype({"names": names, "formats": formats, "offsets": offsets, "itemsize": step}))
+    rec = np.zeros(
+        n, dtype=np.dtype({"names": names, "formats": formats, "offsets": offsets, "itemsize": step})
+    )
     rec["x"], rec["y"], rec["z"] = xyz[:, 0], xyz[:, 1], xyz[:, 2]
     for k, v in fields.items():
         v = np.asarray(v)
@@ -184,14 +228,29 @@ def encode_pointcloud2(ts, xyz, t_ns: int = 0, frame_id: str = "map", fields: di
     if row_padding:
         raw = np.concatenate([raw, np.zeros((height, int(row_padding)), np.uint8)], axis=1)
     Field = ts.types["sensor_msgs/msg/PointField"]
-    pf = [Field(name=nm, offset=o, datatype=_CODE_OF[np.dtype(f).name], count=1)
-          for nm, f, o in zip(names, formats, offsets)]
+    pf = [
+        Field(name=nm, offset=o, datatype=_CODE_OF[np.dtype(f).name], count=1)
+        for nm, f, o in zip(names, formats, offsets)
+    ]
     dense = bool(np.isfinite(xyz).all()) if is_dense is None else bool(is_dense)
     return ts.types["sensor_msgs/msg/PointCloud2"](
-        header=make_header(ts, t_ns, frame_id), height=height, width=width, fields=pf,
-        is_bigendian=bool(big_endian), point_step=step, row_step=width * step + int(row_padding),
-        data=np.ascontiguousarray(raw).reshape(-1), is_dense=dense)
+        header=make_header(ts, t_ns, frame_id),
+        height=height,
+        width=width,
+        fields=pf,
+        is_bigendian=bool(big_endian),
+        point_step=step,
+        row_step=width * step + int(row_padding),
+        data=np.ascontiguousarray(raw).reshape(-1),
+        is_dense=dense,
+    )
 
 
-__all__ = ["DecodedCloud", "decode_pointcloud2", "encode_pointcloud2", "field_table", "DATATYPES",
-           "DATATYPE_NAMES"]
+__all__ = [
+    "DecodedCloud",
+    "decode_pointcloud2",
+    "encode_pointcloud2",
+    "field_table",
+    "DATATYPES",
+    "DATATYPE_NAMES",
+]

@@ -30,10 +30,12 @@ def qmul(a, b):
     """Hamilton product of quaternions (x, y, z, w)."""
     ax, ay, az, aw = a
     bx, by, bz, bw = b
-    return (aw * bx + ax * bw + ay * bz - az * by,
-            aw * by - ax * bz + ay * bw + az * bx,
-            aw * bz + ax * by - ay * bx + az * bw,
-            aw * bw - ax * bx - ay * by - az * bz)
+    return (
+        aw * bx + ax * bw + ay * bz - az * by,
+        aw * by - ax * bz + ay * bw + az * bx,
+        aw * bz + ax * by - ay * bx + az * bw,
+        aw * bw - ax * bx - ay * by - az * bz,
+    )
 
 
 def qnormalise(q):
@@ -70,9 +72,13 @@ def inverse(a: Transform) -> Transform:
 
 def rotation_matrix(q) -> np.ndarray:
     x, y, z, w = q
-    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+        ]
+    )
 
 
 def apply(a: Transform, points: np.ndarray) -> np.ndarray:
@@ -143,7 +149,7 @@ class TfTree:
         common = next((f for f in up_s if f in set(up_t)), None)
         if common is None:
             return None
-        return up_s[:up_s.index(common)], up_t[:up_t.index(common)]
+        return up_s[: up_s.index(common)], up_t[: up_t.index(common)]
 
     def lookup(self, target: str, source: str) -> Transform | None:
         """Transform mapping points of ``source`` into ``target`` (T_target_source), or None."""
@@ -167,5 +173,15 @@ class TfTree:
         return sorted(names)
 
 
-__all__ = ["TfTree", "Transform", "IDENTITY", "compose", "inverse", "apply", "qmul", "qrotate",
-           "rotation_matrix", "yaw_quaternion"]
+__all__ = [
+    "TfTree",
+    "Transform",
+    "IDENTITY",
+    "compose",
+    "inverse",
+    "apply",
+    "qmul",
+    "qrotate",
+    "rotation_matrix",
+    "yaw_quaternion",
+]

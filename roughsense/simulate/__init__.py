@@ -16,5 +16,19 @@ from roughsense.simulate.rover import RoverParams, simulate_stationary
 from roughsense.simulate.run import SimRun, load_truth, simulate_run, write_run, write_truth
 from roughsense.simulate.terrain import TERRAINS, CellTruth, Terrain, make_terrain
 
-__all__ = ["TERRAINS", "CellTruth", "Terrain", "make_terrain", "LidarParams", "LidarScanner", "VoxelMap",
-           "RoverParams", "simulate_stationary", "SimRun", "simulate_run", "write_run", "write_truth", "load_truth"]
+__all__ = [
+    "TERRAINS",
+    "CellTruth",
+    "Terrain",
+    "make_terrain",
+    "LidarParams",
+    "LidarScanner",
+    "VoxelMap",
+    "RoverParams",
+    "simulate_stationary",
+    "SimRun",
+    "simulate_run",
+    "write_run",
+    "write_truth",
+    "load_truth",
+]

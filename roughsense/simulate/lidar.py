@@ -28,28 +28,40 @@ from roughsense.simulate.terrain import Terrain
 class LidarParams:
     """Sensor, mounting, localisation-error and map settings (defaults: Livox MID-360 on a Leo Rover)."""
 
-    rays_per_scan: int = 20000          #: rays per scan (the MID-360 gives 20 000 points per 0.1 s scan)
-    rate: float = 10.0                  #: scan rate [Hz]
+    rays_per_scan: int = 20000  #: rays per scan (the MID-360 gives 20 000 points per 0.1 s scan)
+    rate: float = 10.0  #: scan rate [Hz]
     elevation_deg: tuple = (-7.0, 52.0)  #: vertical field of view [deg]
-    range_m: tuple = (0.1, 40.0)        #: valid range [m]
-    range_sigma: float = 0.02           #: Gaussian range noise std [m]
-    mount: tuple = (0.0, 0.0, 0.30)     #: sensor origin in the base_footprint frame [m]
-    voxel: float = 0.02                 #: voxel edge of the accumulated map [m]
-    map_max_range: float = 6.0          #: points farther from the sensor are not added to the map [m] (RTAB-Map's cloud_max_depth)
-    map_max_height: float = 1.5         #: points higher than this above the sensor are not added [m] (ceiling culling)
-    publish_period: float = 2.0         #: the map is published every this many seconds [s] ...
-    publish_distance: float = 0.5       #: ... once the rover has moved this far since the last one [m]
-    drift_pos: tuple = (0.008, 0.008, 0.004)   #: std of the drifting position offset x, y, z [m]
-    drift_ang_deg: tuple = (0.03, 0.03, 0.1)   #: std of the drifting roll, pitch, yaw offset [deg]
-    drift_tau: float = 15.0             #: correlation time of the drift [s]
-    jitter_pos: float = 0.002           #: per-scan / per-pose white position error std [m]
-    jitter_ang_deg: float = 0.02        #: per-scan white attitude error std [deg]
+    range_m: tuple = (0.1, 40.0)  #: valid range [m]
+    range_sigma: float = 0.02  #: Gaussian range noise std [m]
+    mount: tuple = (0.0, 0.0, 0.30)  #: sensor origin in the base_footprint frame [m]
+    voxel: float = 0.02  #: voxel edge of the accumulated map [m]
+    map_max_range: float = (
+        6.0  #: points farther from the sensor are not added to the map [m] (RTAB-Map's cloud_max_depth)
+    )
+    map_max_height: float = (
+        1.5  #: points higher than this above the sensor are not added [m] (ceiling culling)
+    )
+    publish_period: float = 2.0  #: the map is published every this many seconds [s] ...
+    publish_distance: float = 0.5  #: ... once the rover has moved this far since the last one [m]
+    drift_pos: tuple = (0.008, 0.008, 0.004)  #: std of the drifting position offset x, y, z [m]
+    drift_ang_deg: tuple = (0.03, 0.03, 0.1)  #: std of the drifting roll, pitch, yaw offset [deg]
+    drift_tau: float = 15.0  #: correlation time of the drift [s]
+    jitter_pos: float = 0.002  #: per-scan / per-pose white position error std [m]
+    jitter_ang_deg: float = 0.02  #: per-scan white attitude error std [deg]
 
     def __post_init__(self):
         if not (isinstance(self.rays_per_scan, int) and self.rays_per_scan >= 1):
             raise ConfigError(f"lidar rays_per_scan = {self.rays_per_scan!r}: expected an integer >= 1")
-        for nm in ("rate", "range_sigma", "voxel", "publish_period", "drift_tau", "map_max_range", "publish_distance",
-                   "map_max_height"):
+        for nm in (
+            "rate",
+            "range_sigma",
+            "voxel",
+            "publish_period",
+            "drift_tau",
+            "map_max_range",
+            "publish_distance",
+            "map_max_height",
+        ):
             v = getattr(self, nm)
             if not (v > 0 or (nm in ("range_sigma", "publish_distance") and v == 0)):
                 raise ConfigError(f"lidar {nm} = {v!r}: expected > 0")
@@ -62,7 +74,9 @@ class LidarParams:
 
 def rotation_rpy(roll, pitch, yaw) -> np.ndarray:
     """Rotation matrices Rz(yaw) Ry(pitch) Rx(roll) [rad], shape (..., 3, 3)."""
-    roll, pitch, yaw = np.broadcast_arrays(np.asarray(roll, float), np.asarray(pitch, float), np.asarray(yaw, float))
+    roll, pitch, yaw = np.broadcast_arrays(
+        np.asarray(roll, float), np.asarray(pitch, float), np.asarray(yaw, float)
+    )
     cr, sr = np.cos(roll), np.sin(roll)
     cp, sp = np.cos(pitch), np.sin(pitch)
     cy, sy = np.cos(yaw), np.sin(yaw)
@@ -104,8 +118,9 @@ class LidarScanner:
         V, T = terrain.mesh()
         self.scene.add_triangles(o3d.core.Tensor(V.astype(np.float32)), o3d.core.Tensor(T.astype(np.uint32)))
         for Vm, Tm in terrain.extra_meshes:
-            self.scene.add_triangles(o3d.core.Tensor(np.asarray(Vm, np.float32)),
-                                     o3d.core.Tensor(np.asarray(Tm, np.uint32)))
+            self.scene.add_triangles(
+                o3d.core.Tensor(np.asarray(Vm, np.float32)), o3d.core.Tensor(np.asarray(Tm, np.uint32))
+            )
         n = self.params.rays_per_scan
         # R2 low-discrepancy sequence (Roberts): well spread points in the unit square; PATTERNS
         # elevation-shifted copies are combined with a random azimuth rotation per scan
@@ -135,7 +150,9 @@ class LidarScanner:
 
     def cast_batch(self, rays: np.ndarray) -> np.ndarray:
         """Hit distances (inf: no hit) of rays (..., 6) = origin, unit direction (float32)."""
-        return self.scene.cast_rays(self._o3d.core.Tensor(np.ascontiguousarray(rays, np.float32)))["t_hit"].numpy()
+        return self.scene.cast_rays(self._o3d.core.Tensor(np.ascontiguousarray(rays, np.float32)))[
+            "t_hit"
+        ].numpy()
 
     def cast(self, origins: np.ndarray, rotations: np.ndarray, dirs: list[np.ndarray]) -> list[np.ndarray]:
         """True hit ranges [m] (inf: no hit) of many scans at once: origins (k, 3), rotations (k, 3, 3)."""
@@ -147,7 +164,7 @@ class LidarScanner:
         t = self.scene.cast_rays(self._o3d.core.Tensor(r))["t_hit"].numpy().astype(np.float64)
         out, k = [], 0
         for d in dirs:
-            out.append(t[k:k + len(d)])
+            out.append(t[k : k + len(d)])
             k += len(d)
         return out
 
@@ -230,11 +247,13 @@ class Drift:
     """Localisation error of the SLAM estimate: a drifting offset on a time grid."""
 
     t: np.ndarray
-    dpos: np.ndarray   # (n, 3) [m]
-    dang: np.ndarray   # (n, 3) roll, pitch, yaw [rad]
+    dpos: np.ndarray  # (n, 3) [m]
+    dang: np.ndarray  # (n, 3) roll, pitch, yaw [rad]
 
     @classmethod
-    def make(cls, t0: float, t1: float, params: LidarParams, rng: np.random.Generator, dt: float = 0.05) -> Drift:
+    def make(
+        cls, t0: float, t1: float, params: LidarParams, rng: np.random.Generator, dt: float = 0.05
+    ) -> Drift:
         n = int(math.ceil((t1 - t0) / dt)) + 2
         t = t0 + dt * np.arange(n)
         dpos = ou_process(n, dt, params.drift_tau, params.drift_pos, rng)
@@ -257,8 +276,16 @@ def estimated(true_pos: np.ndarray, true_R: np.ndarray, dpos: np.ndarray, dang: 
     return true_pos + dpos, Rd @ true_R
 
 
-def simulate_map(scanner: LidarScanner, truth: PoseTrack, drift: Drift, t_start: float, t_end: float,
-                 rng: np.random.Generator, batch: int = 10, progress=None) -> tuple[list[CloudMap], dict]:
+def simulate_map(
+    scanner: LidarScanner,
+    truth: PoseTrack,
+    drift: Drift,
+    t_start: float,
+    t_end: float,
+    rng: np.random.Generator,
+    batch: int = 10,
+    progress=None,
+) -> tuple[list[CloudMap], dict]:
     """Scan from ``t_start`` to ``t_end`` at the sensor rate; publish the accumulated map.
 
     Returns the CloudMaps (one when ``publish_period`` has passed and the sensor has moved
@@ -287,7 +314,9 @@ def simulate_map(scanner: LidarScanner, truth: PoseTrack, drift: Drift, t_start:
         idx = np.arange(b0, min(b0 + batch, n_scans))
         tb = times[idx]
         pos, R = truth.at(tb)
-        Ds = np.stack([scanner.directions(int(i), float(azimuths[i])) for i in idx])  # sensor (= base axes) frame
+        Ds = np.stack(
+            [scanner.directions(int(i), float(azimuths[i])) for i in idx]
+        )  # sensor (= base axes) frame
         rays = np.empty((len(idx), n, 6), np.float32)
         rays[..., :3] = (pos + np.einsum("kij,j->ki", R, mount))[:, None, :]
         rays[..., 3:] = np.matmul(Ds, np.swapaxes(R, 1, 2))
@@ -297,7 +326,7 @@ def simulate_map(scanner: LidarScanner, truth: PoseTrack, drift: Drift, t_start:
         dp, da = drift.at(tb)
         epos, eR = estimated(pos, R, dp + jit_p[idx], da + jit_a[idx])
         ok = np.isfinite(t) & (tn >= lo) & (tn <= hi)
-        z_cull = epos[:, 2] + (eR @ mount)[:, 2] + p.map_max_height   # ceiling culling above the sensor
+        z_cull = epos[:, 2] + (eR @ mount)[:, 2] + p.map_max_height  # ceiling culling above the sensor
         for j, i in enumerate(idx):
             ps = mount + tn[j, ok[j], None] * Ds[j, ok[j]]
             sel = ps @ eR[j].T + epos[j]
@@ -310,8 +339,14 @@ def simulate_map(scanner: LidarScanner, truth: PoseTrack, drift: Drift, t_start:
             if (times[i] + 1e-9 >= next_pub and moved >= p.publish_distance) or i == n_scans - 1:
                 vmap.add(np.concatenate(pending))
                 pending = []
-                clouds.append(CloudMap(float(times[i]), vmap.points(), "map",
-                                       {"voxel": p.voxel, "scans": int(i) + 1, "raw_points": n_raw}))
+                clouds.append(
+                    CloudMap(
+                        float(times[i]),
+                        vmap.points(),
+                        "map",
+                        {"voxel": p.voxel, "scans": int(i) + 1, "raw_points": n_raw},
+                    )
+                )
                 next_pub = times[i] + p.publish_period
                 last_pub_xy = pos[j, :2].copy()
         if progress is not None:

@@ -42,39 +42,56 @@ G = 9.80665
 class RoverParams:
     """Body, suspension and IMU settings of a Leo Rover-like platform."""
 
-    wheelbase: float = 0.30        #: front-rear axle distance [m]
-    track: float = 0.36            #: left-right wheel distance [m]
-    wheel_radius: float = 0.065    #: [m]
-    wheel_width: float = 0.07      #: [m]
-    f_heave: float = 8.0           #: natural frequency of the heave mode [Hz]
-    f_tilt: float = 6.0            #: natural frequency of the pitch and roll modes [Hz]
-    zeta: float = 0.3              #: damping ratio of the body modes [-]
-    response_scale: float = 0.30   #: length [m] separating small-scale excitation (scaled by the gain) from relief
+    wheelbase: float = 0.30  #: front-rear axle distance [m]
+    track: float = 0.36  #: left-right wheel distance [m]
+    wheel_radius: float = 0.065  #: [m]
+    wheel_width: float = 0.07  #: [m]
+    f_heave: float = 8.0  #: natural frequency of the heave mode [Hz]
+    f_tilt: float = 6.0  #: natural frequency of the pitch and roll modes [Hz]
+    zeta: float = 0.3  #: damping ratio of the body modes [-]
+    response_scale: float = (
+        0.30  #: length [m] separating small-scale excitation (scaled by the gain) from relief
+    )
     imu_lever: tuple = (0.05, 0.0, 0.235)  #: IMU position from the body's rotation centre [m]
-    accel: float = 0.5             #: acceleration / deceleration of the speed profile [m/s^2]
-    rest_start: float = 2.0        #: standing still before driving [s]
-    rest_end: float = 1.0          #: standing still after stopping [s]
-    motor_hz: float = 27.5         #: motor vibration line [Hz]
-    motor_gain: float = 1.2        #: motor line amplitude per wheel speed [(m/s^2)/(m/s)]
+    accel: float = 0.5  #: acceleration / deceleration of the speed profile [m/s^2]
+    rest_start: float = 2.0  #: standing still before driving [s]
+    rest_end: float = 1.0  #: standing still after stopping [s]
+    motor_hz: float = 27.5  #: motor vibration line [Hz]
+    motor_gain: float = 1.2  #: motor line amplitude per wheel speed [(m/s^2)/(m/s)]
     motor_axes: tuple = (0.6, 0.4, 1.0)  #: relative motor line amplitude on x, y, z
-    motor_harmonic: float = 0.25   #: 2nd harmonic amplitude relative to the fundamental
-    motor_jitter_hz: float = 0.1   #: std of the slow wander of the motor line frequency [Hz]
-    noise: float = 0.02            #: white accelerometer noise std per axis [m/s^2]
-    bias: float = 0.02             #: std of the constant bias per axis [m/s^2]
-    bias_walk: float = 0.002       #: std of the bias wander over the run [m/s^2]
-    imu_rate: float = 200.0        #: IMU output rate [Hz]
+    motor_harmonic: float = 0.25  #: 2nd harmonic amplitude relative to the fundamental
+    motor_jitter_hz: float = 0.1  #: std of the slow wander of the motor line frequency [Hz]
+    noise: float = 0.02  #: white accelerometer noise std per axis [m/s^2]
+    bias: float = 0.02  #: std of the constant bias per axis [m/s^2]
+    bias_walk: float = 0.002  #: std of the bias wander over the run [m/s^2]
+    imu_rate: float = 200.0  #: IMU output rate [Hz]
     internal_rate: float = 1000.0  #: rate of the body simulation [Hz]
-    contact_step: float = 0.004    #: spacing of the wheel contact samples along the path [m]
+    contact_step: float = 0.004  #: spacing of the wheel contact samples along the path [m]
 
     def __post_init__(self):
-        for nm in ("wheelbase", "track", "wheel_radius", "wheel_width", "f_heave", "f_tilt", "zeta",
-                   "response_scale", "accel", "imu_rate", "internal_rate", "contact_step", "motor_hz"):
+        for nm in (
+            "wheelbase",
+            "track",
+            "wheel_radius",
+            "wheel_width",
+            "f_heave",
+            "f_tilt",
+            "zeta",
+            "response_scale",
+            "accel",
+            "imu_rate",
+            "internal_rate",
+            "contact_step",
+            "motor_hz",
+        ):
             if not getattr(self, nm) > 0:
                 raise ConfigError(f"rover {nm} = {getattr(self, nm)!r}: expected > 0")
         r = self.internal_rate / self.imu_rate
         if abs(r - round(r)) > 1e-9 or round(r) < 1:
-            raise ConfigError(f"rover internal_rate = {self.internal_rate} Hz must be an integer multiple of "
-                              f"imu_rate = {self.imu_rate} Hz")
+            raise ConfigError(
+                f"rover internal_rate = {self.internal_rate} Hz must be an integer multiple of "
+                f"imu_rate = {self.imu_rate} Hz"
+            )
 
 
 # --------------------------------------------------------------------------------------------
@@ -87,12 +104,13 @@ class Motion:
     v: np.ndarray
     a: np.ndarray
     v_cmd: float
-    t_move: tuple[float, float]   # start and end of driving [s]
-    length: float                 # driven length [m]
+    t_move: tuple[float, float]  # start and end of driving [s]
+    length: float  # driven length [m]
 
 
-def plan_motion(path_length: float, speed: float, params: RoverParams, t0: float = 0.0,
-                max_duration: float | None = None) -> Motion:
+def plan_motion(
+    path_length: float, speed: float, params: RoverParams, t0: float = 0.0, max_duration: float | None = None
+) -> Motion:
     """Rest, trapezoidal speed profile to the end of the path, rest. With ``max_duration`` [s]
     the driven length is shortened so that the whole run (rests included) fits."""
     if not speed > 0:
@@ -109,8 +127,10 @@ def plan_motion(path_length: float, speed: float, params: RoverParams, t0: float
     if max_duration is not None:
         budget = max_duration - params.rest_start - params.rest_end
         if budget <= 0:
-            raise ConfigError(f"duration = {max_duration} s: must exceed the rests "
-                              f"({params.rest_start + params.rest_end} s)")
+            raise ConfigError(
+                f"duration = {max_duration} s: must exceed the rests "
+                f"({params.rest_start + params.rest_end} s)"
+            )
         if drive_time(L) > budget:
             L = min(L, speed * (budget - speed / a)) if budget > 2 * speed / a else a * (budget / 2) ** 2
     T = drive_time(L)
@@ -131,14 +151,22 @@ def plan_motion(path_length: float, speed: float, params: RoverParams, t0: float
     s[m1] = 0.5 * a * tau[m1] ** 2
     v[m1] = a * tau[m1]
     acc[m1] = a
-    s[m2] = 0.5 * a * ta ** 2 + vpk * (tau[m2] - ta)
+    s[m2] = 0.5 * a * ta**2 + vpk * (tau[m2] - ta)
     v[m2] = vpk
     r = T - tau[m3]
-    s[m3] = L - 0.5 * a * r ** 2
+    s[m3] = L - 0.5 * a * r**2
     v[m3] = a * r
     acc[m3] = -a
     s[m4] = L
-    return Motion(t0 + tt, np.clip(s, 0, L), v, acc, float(speed), (t0 + params.rest_start, t0 + params.rest_start + T), L)
+    return Motion(
+        t0 + tt,
+        np.clip(s, 0, L),
+        v,
+        acc,
+        float(speed),
+        (t0 + params.rest_start, t0 + params.rest_start + T),
+        L,
+    )
 
 
 @dataclass(frozen=True)
@@ -177,8 +205,12 @@ class PathGeom:
 
     def at(self, s: np.ndarray):
         """x, y, heading, curvature at arc length(s) s [m]."""
-        return (np.interp(s, self.s, self.x), np.interp(s, self.s, self.y), np.interp(s, self.s, self.heading),
-                np.interp(s, self.s, self.curvature))
+        return (
+            np.interp(s, self.s, self.x),
+            np.interp(s, self.s, self.y),
+            np.interp(s, self.s, self.heading),
+            np.interp(s, self.s, self.curvature),
+        )
 
 
 # --------------------------------------------------------------------------------------------
@@ -191,13 +223,20 @@ def wheel_positions(px, py, heading, params: RoverParams) -> np.ndarray:
     return np.stack([wx, wy], -1)
 
 
-def wheel_contact(terrain: Terrain, wx: np.ndarray, wy: np.ndarray, heading: np.ndarray,
-                  params: RoverParams, n_long: int = 13, n_lat: int = 3) -> np.ndarray:
+def wheel_contact(
+    terrain: Terrain,
+    wx: np.ndarray,
+    wy: np.ndarray,
+    heading: np.ndarray,
+    params: RoverParams,
+    n_long: int = 13,
+    n_lat: int = 3,
+) -> np.ndarray:
     """Height [m] of the lowest point of a rigid wheel resting on the terrain (envelope of the
     heightfield under a disc of radius R and the wheel's width), same shape as wx."""
     R = params.wheel_radius
     u = np.linspace(-R, R, n_long)
-    lift = np.sqrt(np.maximum(R * R - u * u, 0.0)) - R   # disc profile relative to its bottom
+    lift = np.sqrt(np.maximum(R * R - u * u, 0.0)) - R  # disc profile relative to its bottom
     w = np.linspace(-0.4 * params.wheel_width, 0.4 * params.wheel_width, n_lat) if n_lat > 1 else np.zeros(1)
     heading = np.broadcast_to(np.asarray(heading, float), np.shape(wx))
     c = np.cos(heading)[..., None, None]
@@ -232,17 +271,20 @@ class BodyMotion:
     t: np.ndarray
     x: np.ndarray
     y: np.ndarray
-    z: np.ndarray          # base_footprint height (filtered mean wheel contact) [m]
+    z: np.ndarray  # base_footprint height (filtered mean wheel contact) [m]
     roll: np.ndarray
     pitch: np.ndarray
     yaw: np.ndarray
     v: np.ndarray
-    gain: np.ndarray       # response gain under the body centre [-]
+    gain: np.ndarray  # response gain under the body centre [-]
     specific_force: np.ndarray  # (n, 3) terrain + motion + gravity, body frame [m/s^2]
 
     def pose_track(self) -> PoseTrack:
-        return PoseTrack(self.t, np.column_stack([self.x, self.y, self.z]),
-                         np.column_stack([self.roll, self.pitch, self.yaw]))
+        return PoseTrack(
+            self.t,
+            np.column_stack([self.x, self.y, self.z]),
+            np.column_stack([self.roll, self.pitch, self.yaw]),
+        )
 
 
 def simulate_body(terrain: Terrain, path: PathGeom, motion: Motion, params: RoverParams) -> BodyMotion:
@@ -276,7 +318,7 @@ def simulate_body(terrain: Terrain, path: PathGeom, motion: Motion, params: Rove
     zdd, pdd, rdd = dd(z), dd(pitch), dd(roll)
     # world acceleration of the body centre: path following + heave
     a_lon = motion.a
-    a_lat = motion.v ** 2 * kappa
+    a_lat = motion.v**2 * kappa
     cy, sy = np.cos(yaw), np.sin(yaw)
     aw = np.column_stack([cy * a_lon - sy * a_lat, sy * a_lon + cy * a_lat, zdd + G])
     # into the body frame: R^T with R = Rz(yaw) Ry(pitch) Rx(roll)
@@ -302,7 +344,9 @@ def simulate_body(terrain: Terrain, path: PathGeom, motion: Motion, params: Rove
 
 
 # --------------------------------------------------------------------------------------------
-def motor_vibration(t: np.ndarray, wheel_speed: np.ndarray, params: RoverParams, rng: np.random.Generator) -> np.ndarray:
+def motor_vibration(
+    t: np.ndarray, wheel_speed: np.ndarray, params: RoverParams, rng: np.random.Generator
+) -> np.ndarray:
     """(n, 3) motor line: 27.5 Hz (wandering slowly by ``motor_jitter_hz``) + 2nd harmonic,
     amplitude ``motor_gain * |wheel speed|``, per-axis amplitudes and random phases."""
     dt = np.diff(t, prepend=t[0])
@@ -319,7 +363,9 @@ def motor_vibration(t: np.ndarray, wheel_speed: np.ndarray, params: RoverParams,
     ax = np.asarray(params.motor_axes, float)
     out = np.empty((n, 3))
     for j in range(3):
-        out[:, j] = amp * ax[j] * (np.sin(phase + ph[0, j]) + params.motor_harmonic * np.sin(2 * phase + ph[1, j]))
+        out[:, j] = (
+            amp * ax[j] * (np.sin(phase + ph[0, j]) + params.motor_harmonic * np.sin(2 * phase + ph[1, j]))
+        )
     return out
 
 
@@ -343,8 +389,13 @@ def imu_output(t: np.ndarray, force: np.ndarray, params: RoverParams, rng: np.ra
     return ImuBatch(t[::q].copy(), y)
 
 
-def simulate_stationary(seconds: float = 30.0, speed: float = 0.3, seed: int = 0,
-                        params: RoverParams | None = None, t0: float = 1.7e9) -> ImuBatch:
+def simulate_stationary(
+    seconds: float = 30.0,
+    speed: float = 0.3,
+    seed: int = 0,
+    params: RoverParams | None = None,
+    t0: float = 1.7e9,
+) -> ImuBatch:
     """IMU of the rover standing on a support with its wheels spinning in the air at ``speed``:
     gravity, the motor line, bias and noise only (the paper's *stationary* experiment)."""
     params = params or RoverParams()

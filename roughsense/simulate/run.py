@@ -82,11 +82,21 @@ def _quat_from_matrix(R: np.ndarray) -> np.ndarray:
     return q / np.linalg.norm(q, axis=1, keepdims=True)
 
 
-def simulate_run(terrain: str | Terrain = "lunalab", speed: float = 0.3, seed: int = 0,
-                 duration: float | None = None, lidar_rays: int = 20000, progress: bool | None = None,
-                 max_duration: float = 120.0, pose_rate: float = 30.0, cmd_rate: float = 10.0,
-                 rover: RoverParams | None = None, lidar: LidarParams | None = None,
-                 path_length: float = 22.0, lidar_enabled: bool = True) -> SimRun:
+def simulate_run(
+    terrain: str | Terrain = "lunalab",
+    speed: float = 0.3,
+    seed: int = 0,
+    duration: float | None = None,
+    lidar_rays: int = 20000,
+    progress: bool | None = None,
+    max_duration: float = 120.0,
+    pose_rate: float = 30.0,
+    cmd_rate: float = 10.0,
+    rover: RoverParams | None = None,
+    lidar: LidarParams | None = None,
+    path_length: float = 22.0,
+    lidar_enabled: bool = True,
+) -> SimRun:
     """Simulate a run at a constant commanded ``speed`` [m/s] along the terrain's path.
 
     ``terrain``: one of :data:`~roughsense.simulate.terrain.TERRAINS` (built with ``seed``) or a
@@ -140,8 +150,9 @@ def simulate_run(terrain: str | Terrain = "lunalab", speed: float = 0.3, seed: i
     q = _quat_from_matrix(eR)
     poses = [Pose(float(tp[i]), *map(float, epos[i]), *map(float, q[i])) for i in range(len(tp))]
     yaw = np.interp(tp, track.t, np.unwrap(track.rpy[:, 2]))
-    true_poses = np.column_stack([tp, ppos, np.interp(tp, track.t, track.rpy[:, 0]),
-                                  np.interp(tp, track.t, track.rpy[:, 1]), yaw])
+    true_poses = np.column_stack(
+        [tp, ppos, np.interp(tp, track.t, track.rpy[:, 0]), np.interp(tp, track.t, track.rpy[:, 1]), yaw]
+    )
     tc = T0 + np.arange(int(math.floor((t_end - T0) * cmd_rate + 1e-9)) + 1) / cmd_rate
     moving = (tc >= motion.t_move[0]) & (tc < motion.t_move[1])
     speeds = [Speed(float(tc[i]), float(speed) if moving[i] else 0.0) for i in range(len(tc))]
@@ -158,11 +169,32 @@ def simulate_run(terrain: str | Terrain = "lunalab", speed: float = 0.3, seed: i
     timings["lidar"] = time.perf_counter() - t
     timings["total"] = time.perf_counter() - t_all
     sd = np.searchsorted(path.s, motion.length)
-    driven = np.column_stack([path.x[:sd + 1], path.y[:sd + 1]])
-    meta = {"timings_s": timings, "lidar_stats": stats, "driven_length_m": motion.length,
-            "t_move": list(motion.t_move), "t0": T0, "pose_rate_hz": pose_rate, "cmd_rate_hz": cmd_rate}
-    return SimRun(kind, float(speed), int(seed), imu, poses, speeds, clouds, terr, truth, true_poses, driven,
-                  rover, lidar, meta)
+    driven = np.column_stack([path.x[: sd + 1], path.y[: sd + 1]])
+    meta = {
+        "timings_s": timings,
+        "lidar_stats": stats,
+        "driven_length_m": motion.length,
+        "t_move": list(motion.t_move),
+        "t0": T0,
+        "pose_rate_hz": pose_rate,
+        "cmd_rate_hz": cmd_rate,
+    }
+    return SimRun(
+        kind,
+        float(speed),
+        int(seed),
+        imu,
+        poses,
+        speeds,
+        clouds,
+        terr,
+        truth,
+        true_poses,
+        driven,
+        rover,
+        lidar,
+        meta,
+    )
 
 
 # --------------------------------------------------------------------------------------------
@@ -176,20 +208,32 @@ def truth_description(run: SimRun) -> dict:
     for i, name in enumerate(tr.region_names):
         m = lab == i
         if m.any():
-            per_region[name] = {"path_fraction": round(float(m.mean()), 4),
-                                "mean_roughness_m": round(float(np.nanmean(rough[m])), 5),
-                                "mean_gain": round(float(np.nanmean(gain[m])), 4)}
+            per_region[name] = {
+                "path_fraction": round(float(m.mean()), 4),
+                "mean_roughness_m": round(float(np.nanmean(rough[m])), 5),
+                "mean_gain": round(float(np.nanmean(gain[m])), 4),
+            }
     return {
-        "terrain": run.terrain_name, "speed_mps": run.speed, "seed": run.seed,
-        "duration_s": round(run.duration, 3), "driven_length_m": round(run.meta["driven_length_m"], 3),
-        "grid": {"resolution_m": tr.resolution, "index0": list(tr.index0), "shape": list(tr.shape),
-                 "convention": "cell (kx, ky) covers [kx*res,(kx+1)*res) x [ky*res,(ky+1)*res); "
-                               "arrays [ky - index0[1], kx - index0[0]]"},
-        "layers": {"roughness": "m, RMSE of the heightfield about its least-squares plane per cell",
-                   "gain": "-, mean response gain (hidden from the LiDAR)",
-                   "label": "index into region_names (-1 none)",
-                   "compliance": "index into compliance_names (0 none, -1 off grid)"},
-        "region_names": list(tr.region_names), "compliance_names": list(tr.compliance_names),
+        "terrain": run.terrain_name,
+        "speed_mps": run.speed,
+        "seed": run.seed,
+        "duration_s": round(run.duration, 3),
+        "driven_length_m": round(run.meta["driven_length_m"], 3),
+        "grid": {
+            "resolution_m": tr.resolution,
+            "index0": list(tr.index0),
+            "shape": list(tr.shape),
+            "convention": "cell (kx, ky) covers [kx*res,(kx+1)*res) x [ky*res,(ky+1)*res); "
+            "arrays [ky - index0[1], kx - index0[0]]",
+        },
+        "layers": {
+            "roughness": "m, RMSE of the heightfield about its least-squares plane per cell",
+            "gain": "-, mean response gain (hidden from the LiDAR)",
+            "label": "index into region_names (-1 none)",
+            "compliance": "index into compliance_names (0 none, -1 off grid)",
+        },
+        "region_names": list(tr.region_names),
+        "compliance_names": list(tr.compliance_names),
         "regions_on_path": per_region,
         "rover": {f.name: getattr(run.rover, f.name) for f in fields(run.rover)},
         "lidar": {f.name: getattr(run.lidar, f.name) for f in fields(run.lidar)},
@@ -208,13 +252,26 @@ def write_truth(run: SimRun, outdir: str | os.PathLike) -> dict[str, Path]:
     with atomic_path(npz) as tmp:
         with open(tmp, "wb") as fh:
             np.savez_compressed(
-                fh, roughness=tr.roughness, gain=tr.gain, label=tr.label, compliance=tr.compliance,
-                count=tr.count, resolution=tr.resolution, index0=np.array(tr.index0),
-                heights=run.terrain.heights.astype(np.float32), heights_origin=np.array(run.terrain.origin),
-                heights_spacing=run.terrain.spacing, gain_field=run.terrain.gain.astype(np.float32),
-                path=run.driven_path, true_poses=run.true_poses,
-                region_names=np.array(tr.region_names), compliance_names=np.array(tr.compliance_names))
-    js = atomic_write_text(out / "truth.json", json.dumps(truth_description(run), indent=2, default=_json_default))
+                fh,
+                roughness=tr.roughness,
+                gain=tr.gain,
+                label=tr.label,
+                compliance=tr.compliance,
+                count=tr.count,
+                resolution=tr.resolution,
+                index0=np.array(tr.index0),
+                heights=run.terrain.heights.astype(np.float32),
+                heights_origin=np.array(run.terrain.origin),
+                heights_spacing=run.terrain.spacing,
+                gain_field=run.terrain.gain.astype(np.float32),
+                path=run.driven_path,
+                true_poses=run.true_poses,
+                region_names=np.array(tr.region_names),
+                compliance_names=np.array(tr.compliance_names),
+            )
+    js = atomic_write_text(
+        out / "truth.json", json.dumps(truth_description(run), indent=2, default=_json_default)
+    )
     return {"truth_npz": npz, "truth_json": js}
 
 
@@ -239,9 +296,17 @@ def load_truth(path: str | os.PathLike) -> CellTruth:
         raise InputFileError(f"{p}: no simulator ground truth (truth.npz) there")
     try:
         d = np.load(p, allow_pickle=False)
-        return CellTruth(float(d["resolution"]), tuple(int(v) for v in d["index0"]), d["roughness"], d["gain"],
-                         d["label"], d["compliance"], d["count"], tuple(str(s) for s in d["region_names"]),
-                         tuple(str(s) for s in d["compliance_names"]))
+        return CellTruth(
+            float(d["resolution"]),
+            tuple(int(v) for v in d["index0"]),
+            d["roughness"],
+            d["gain"],
+            d["label"],
+            d["compliance"],
+            d["count"],
+            tuple(str(s) for s in d["region_names"]),
+            tuple(str(s) for s in d["compliance_names"]),
+        )
     except (KeyError, ValueError, OSError) as e:
         raise InputFileError(f"{p}: not a simulator truth file ({e})") from None
 
@@ -262,8 +327,14 @@ def odom_drift(t0: float = T0, rate_xy: tuple = (0.004, -0.002), rate_yaw: float
 BAG_NAMES = {"ros2": "run", "ros2-sqlite3": "run", "ros2-mcap": "run", "ros1": "run.bag"}
 
 
-def write_run(run: SimRun, outdir: str | os.PathLike, fmt: str = "ros2", cfg=None,
-              stationary_seconds: float | None = 20.0, overwrite: bool = True) -> dict[str, Path]:
+def write_run(
+    run: SimRun,
+    outdir: str | os.PathLike,
+    fmt: str = "ros2",
+    cfg=None,
+    stationary_seconds: float | None = 20.0,
+    overwrite: bool = True,
+) -> dict[str, Path]:
     """Write a simulated run: the bag the pipeline reads and the ground truth beside it.
 
     In ``outdir``: ``run`` (ROS 2 bag folder; ``run.bag`` for ``fmt="ros1"``) with IMU on
@@ -287,14 +358,24 @@ def write_run(run: SimRun, outdir: str | os.PathLike, fmt: str = "ros2", cfg=Non
     paths: dict[str, Path] = {}
     t = time.perf_counter()
     records = [run.imu, *run.poses, *run.speeds, *run.clouds]
-    paths["bag"] = write_bag(out / BAG_NAMES[fmt], records, cfg, fmt=fmt, overwrite=overwrite,
-                             odom_drift=odom_drift(run.meta.get("t0", T0)), imu_frame="livox_frame")
+    paths["bag"] = write_bag(
+        out / BAG_NAMES[fmt],
+        records,
+        cfg,
+        fmt=fmt,
+        overwrite=overwrite,
+        odom_drift=odom_drift(run.meta.get("t0", T0)),
+        imu_frame="livox_frame",
+    )
     if stationary_seconds:
-        st = simulate_stationary(stationary_seconds, run.speed, run.seed, run.rover, t0=run.meta.get("t0", T0))
+        st = simulate_stationary(
+            stationary_seconds, run.speed, run.seed, run.rover, t0=run.meta.get("t0", T0)
+        )
         sp = [Speed(float(x), run.speed) for x in np.arange(st.t[0], st.t[-1], 0.1)]
         name = "stationary.bag" if fmt == "ros1" else "stationary"
-        paths["stationary_bag"] = write_bag(out / name, [st, *sp], cfg, fmt=fmt, overwrite=overwrite,
-                                            imu_frame="livox_frame")
+        paths["stationary_bag"] = write_bag(
+            out / name, [st, *sp], cfg, fmt=fmt, overwrite=overwrite, imu_frame="livox_frame"
+        )
     run.meta.setdefault("timings_s", {})["write_bag"] = time.perf_counter() - t
     paths.update(write_truth(run, out))
     return paths

@@ -102,14 +102,18 @@ class Terrain:
     def __post_init__(self):
         h = np.asarray(self.heights, dtype=np.float64)
         if h.ndim != 2 or h.shape[0] < 2 or h.shape[1] < 2:
-            raise ConfigError(f"terrain '{self.name}': heights must be a 2-D grid of at least 2x2, got {h.shape}")
+            raise ConfigError(
+                f"terrain '{self.name}': heights must be a 2-D grid of at least 2x2, got {h.shape}"
+            )
         if not np.all(np.isfinite(h)):
             raise ConfigError(f"terrain '{self.name}': heights contain NaN or inf")
         if not (self.spacing > 0):
             raise ConfigError(f"terrain '{self.name}': spacing = {self.spacing}: expected > 0 m")
         for nm in ("gain", "labels"):
             if np.shape(getattr(self, nm)) != h.shape:
-                raise ConfigError(f"terrain '{self.name}': {nm} shape {np.shape(getattr(self, nm))} != heights {h.shape}")
+                raise ConfigError(
+                    f"terrain '{self.name}': {nm} shape {np.shape(getattr(self, nm))} != heights {h.shape}"
+                )
         object.__setattr__(self, "heights", h)
         if self.compliance_labels is None:
             object.__setattr__(self, "compliance_labels", np.zeros(h.shape, np.int16))
@@ -172,8 +176,12 @@ class Terrain:
 
     def _nearest(self, x, y):
         ny, nx = self.heights.shape
-        ix = np.clip(np.rint((np.asarray(x, float) - self.origin[0]) / self.spacing), 0, nx - 1).astype(np.int64)
-        iy = np.clip(np.rint((np.asarray(y, float) - self.origin[1]) / self.spacing), 0, ny - 1).astype(np.int64)
+        ix = np.clip(np.rint((np.asarray(x, float) - self.origin[0]) / self.spacing), 0, nx - 1).astype(
+            np.int64
+        )
+        iy = np.clip(np.rint((np.asarray(y, float) - self.origin[1]) / self.spacing), 0, ny - 1).astype(
+            np.int64
+        )
         return ix, iy
 
     def mesh(self) -> tuple[np.ndarray, np.ndarray]:
@@ -244,9 +252,17 @@ class Terrain:
         label[~ok] = -1
         comp[~ok] = -1
         shp = (ncy, ncx)
-        return CellTruth(resolution, (kx0, ky0), rmse.reshape(shp), gain.reshape(shp), label.reshape(shp),
-                         comp.reshape(shp), cnt.reshape(shp).astype(np.int64), self.region_names,
-                         self.compliance_names)
+        return CellTruth(
+            resolution,
+            (kx0, ky0),
+            rmse.reshape(shp),
+            gain.reshape(shp),
+            label.reshape(shp),
+            comp.reshape(shp),
+            cnt.reshape(shp).astype(np.int64),
+            self.region_names,
+            self.compliance_names,
+        )
 
 
 def _mode(cid: np.ndarray, lab: np.ndarray, n: int, k: int) -> np.ndarray:
@@ -258,8 +274,10 @@ def _mode(cid: np.ndarray, lab: np.ndarray, n: int, k: int) -> np.ndarray:
 # --------------------------------------------------------------------------------------------
 # building blocks (all take an explicit numpy Generator)
 
-def smooth_field(shape: tuple[int, int], spacing: float, corr: float, sigma: float,
-                 rng: np.random.Generator) -> np.ndarray:
+
+def smooth_field(
+    shape: tuple[int, int], spacing: float, corr: float, sigma: float, rng: np.random.Generator
+) -> np.ndarray:
     """Gaussian random field [m]: white noise low-passed with a Gaussian of std ``corr`` [m]
     (FFT, periodic), scaled to standard deviation ``sigma``."""
     w = rng.standard_normal(shape)
@@ -278,7 +296,7 @@ def _power_law(rng, n, lo, hi, exponent):
     if abs(exponent - 1.0) < 1e-9:
         return lo * (hi / lo) ** u
     a = 1.0 - exponent
-    return (lo ** a + u * (hi ** a - lo ** a)) ** (1.0 / a)
+    return (lo**a + u * (hi**a - lo**a)) ** (1.0 / a)
 
 
 def stamp_rocks(layer: np.ndarray, origin, spacing, cx, cy, radius, height, aspect, angle, sharpness) -> None:
@@ -327,8 +345,10 @@ def add_craters(h: np.ndarray, origin, spacing, cx, cy, radius, depth_ratio=0.15
         rho = np.sqrt(gx[None, :] ** 2 + gy[:, None] ** 2) / R
         D = depth_ratio * R
         H = rim_ratio * R
-        bowl = np.where(rho < 1.0, -D * (1.0 - rho ** 2), 0.0)
-        rim = np.where(rho < 1.0, H * np.exp(-((rho - 1.0) / 0.15) ** 2), H * np.exp(-((rho - 1.0) / 0.35) ** 2))
+        bowl = np.where(rho < 1.0, -D * (1.0 - rho**2), 0.0)
+        rim = np.where(
+            rho < 1.0, H * np.exp(-(((rho - 1.0) / 0.15) ** 2)), H * np.exp(-(((rho - 1.0) / 0.35) ** 2))
+        )
         h[j0:j1, i0:i1] += bowl + rim
 
 
@@ -373,13 +393,24 @@ def _band_labels(X, Y, regions, rng):
 def _soft_box(X, Y, z: ZoneSpec):
     def ramp(a, lo, hi, e):
         return np.clip((a - lo) / e + 0.5, 0, 1) * np.clip((hi - a) / e + 0.5, 0, 1)
+
     return ramp(X, z.x0, z.x1, 2 * z.edge) * ramp(Y, z.y0, z.y1, 2 * z.edge)
 
 
-def build_terrain(name: str, regions: list[RegionSpec], zones: list[ZoneSpec], path: np.ndarray,
-                  extent: tuple[float, float, float, float], spacing: float, rng: np.random.Generator,
-                  undulation: tuple[float, float] = (0.05, 1.5), slope: tuple[float, float] = (0.0, 0.0),
-                  keep_clear: float = 0.0, boulders: tuple = (), gain_noise: float = 0.05) -> Terrain:
+def build_terrain(
+    name: str,
+    regions: list[RegionSpec],
+    zones: list[ZoneSpec],
+    path: np.ndarray,
+    extent: tuple[float, float, float, float],
+    spacing: float,
+    rng: np.random.Generator,
+    undulation: tuple[float, float] = (0.05, 1.5),
+    slope: tuple[float, float] = (0.0, 0.0),
+    keep_clear: float = 0.0,
+    boulders: tuple = (),
+    gain_noise: float = 0.05,
+) -> Terrain:
     """Assemble a terrain from region and zone specs (used by :func:`make_terrain`).
 
     ``undulation`` = (std [m], correlation [m]) of the large-scale relief; ``slope`` = (dz/dx,
@@ -417,23 +448,43 @@ def build_terrain(name: str, regions: list[RegionSpec], zones: list[ZoneSpec], p
             n = rng.poisson(r["craters"] * barea)
             cx = rng.uniform(bx0, bx1, n)
             cy = rng.uniform(y_min, y_max, n)
-            keep = labels[np.clip(((cy - y_min) / spacing).astype(int), 0, ny - 1),
-                          np.clip(((cx - x_min) / spacing).astype(int), 0, nx - 1)] == k
+            keep = (
+                labels[
+                    np.clip(((cy - y_min) / spacing).astype(int), 0, ny - 1),
+                    np.clip(((cx - x_min) / spacing).astype(int), 0, nx - 1),
+                ]
+                == k
+            )
             R = _power_law(rng, n, *r.get("crater_r", (0.3, 1.2)), 2.5)
             add_craters(h, (x_min, y_min), spacing, cx[keep], cy[keep], R[keep])
         if r.get("rocks", 0) > 0:
             n = rng.poisson(r["rocks"] * barea)
             cx = rng.uniform(bx0, bx1, n)
             cy = rng.uniform(y_min, y_max, n)
-            keep = labels[np.clip(((cy - y_min) / spacing).astype(int), 0, ny - 1),
-                          np.clip(((cx - x_min) / spacing).astype(int), 0, nx - 1)] == k
+            keep = (
+                labels[
+                    np.clip(((cy - y_min) / spacing).astype(int), 0, ny - 1),
+                    np.clip(((cx - x_min) / spacing).astype(int), 0, nx - 1),
+                ]
+                == k
+            )
             rad = _power_law(rng, n, *r.get("rock_r", (0.01, 0.1)), r.get("rock_exp", 2.0))
             hf = rng.uniform(*r.get("rock_h", (0.5, 0.9)), n)
             asp = rng.uniform(0.6, 1.0, n)
             ang = rng.uniform(0, math.pi, n)
             sharp = rng.uniform(0.5, 0.8, n)
-            stamp_rocks(rock_layer, (x_min, y_min), spacing, cx[keep], cy[keep], rad[keep], rad[keep] * hf[keep],
-                        asp[keep], ang[keep], sharp[keep])
+            stamp_rocks(
+                rock_layer,
+                (x_min, y_min),
+                spacing,
+                cx[keep],
+                cy[keep],
+                rad[keep],
+                rad[keep] * hf[keep],
+                asp[keep],
+                ang[keep],
+                sharp[keep],
+            )
     if boulders:
         dens, (rlo, rhi) = boulders
         n = rng.poisson(dens * area)
@@ -443,8 +494,18 @@ def build_terrain(name: str, regions: list[RegionSpec], zones: list[ZoneSpec], p
         rad = _power_law(rng, n, rlo, rhi, 2.0)
         keep = d > keep_clear + rad
         hf = rng.uniform(0.5, 0.8, n)
-        stamp_rocks(rock_layer, (x_min, y_min), spacing, cx[keep], cy[keep], rad[keep], rad[keep] * hf[keep],
-                    rng.uniform(0.6, 1.0, n)[keep], rng.uniform(0, math.pi, n)[keep], rng.uniform(0.4, 0.7, n)[keep])
+        stamp_rocks(
+            rock_layer,
+            (x_min, y_min),
+            spacing,
+            cx[keep],
+            cy[keep],
+            rad[keep],
+            rad[keep] * hf[keep],
+            rng.uniform(0.6, 1.0, n)[keep],
+            rng.uniform(0, math.pi, n)[keep],
+            rng.uniform(0.4, 0.7, n)[keep],
+        )
     h += rock_layer
     gain = np.ones(shape)
     comp = np.zeros(shape, np.int16)
@@ -456,8 +517,18 @@ def build_terrain(name: str, regions: list[RegionSpec], zones: list[ZoneSpec], p
         gain *= 1.0 + smooth_field(shape, spacing, 0.8, gain_noise, rng)
     names = tuple(dict.fromkeys(r.name for r in regions))  # a recipe may repeat along the path
     band_to_name = np.array([names.index(r.name) for r in regions], np.int16)
-    terr = Terrain(name, h, (x_min, y_min), spacing, gain, band_to_name[labels], names, path,
-                   comp, ("none",) + tuple(z.name for z in zones))
+    terr = Terrain(
+        name,
+        h,
+        (x_min, y_min),
+        spacing,
+        gain,
+        band_to_name[labels],
+        names,
+        path,
+        comp,
+        ("none",) + tuple(z.name for z in zones),
+    )
     # the map frame starts at the rover's first pose: ground height 0 at the path's start
     h -= float(terr.height_at(path[0, 0], path[0, 1]))
     return terr
@@ -477,7 +548,9 @@ def s_curve(x_end: float, amplitude: float, wavelength: float, step: float = 0.0
 
 
 # --------------------------------------------------------------------------------------------
-def make_terrain(kind: str = "lunalab", seed: int = 0, spacing: float = 0.02, length: float = 22.0) -> Terrain:
+def make_terrain(
+    kind: str = "lunalab", seed: int = 0, spacing: float = 0.02, length: float = 22.0
+) -> Terrain:
     """One of :data:`TERRAINS`, seeded. ``length`` [m] is the x extent of the driven path."""
     if kind not in TERRAINS:
         raise ConfigError(f"terrain = {kind!r}: expected one of {', '.join(map(repr, TERRAINS))}")
@@ -492,63 +565,120 @@ def make_terrain(kind: str = "lunalab", seed: int = 0, spacing: float = 0.02, le
 def _scale(bands, length):
     """Band edges designed for a 22 m path, stretched to ``length``."""
     f = length / 22.0
-    return [RegionSpec(n, a * f if a > -2 else a, b * f if b < 24 else length + 3.0, r) for n, a, b, r in bands]
+    return [
+        RegionSpec(n, a * f if a > -2 else a, b * f if b < 24 else length + 3.0, r) for n, a, b, r in bands
+    ]
 
 
 def _lunalab(rng, spacing, length):
     smooth = {"texture": 0.003, "texture_corr": 0.04}
-    regions = _scale([
-        ("smooth regolith", -3.0, 3.0, smooth),
-        ("sparse rocks", 3.0, 6.5, {**smooth, "rocks": 8.0, "rock_r": (0.015, 0.07)}),
-        ("crater field", 6.5, 10.5, {**smooth, "craters": 0.7, "crater_r": (0.25, 1.0), "rocks": 3.0,
-                                     "rock_r": (0.015, 0.06)}),
-        ("rock field", 10.5, 14.0, {**smooth, "rocks": 45.0, "rock_r": (0.02, 0.10), "rock_exp": 1.5}),
-        ("smooth regolith", 14.0, 17.0, smooth),
-        ("rock field", 17.0, 21.5, {**smooth, "rocks": 45.0, "rock_r": (0.02, 0.10), "rock_exp": 1.5}),
-        ("sparse rocks", 21.5, 25.0, {**smooth, "rocks": 8.0, "rock_r": (0.015, 0.07)}),
-    ], length)
+    regions = _scale(
+        [
+            ("smooth regolith", -3.0, 3.0, smooth),
+            ("sparse rocks", 3.0, 6.5, {**smooth, "rocks": 8.0, "rock_r": (0.015, 0.07)}),
+            (
+                "crater field",
+                6.5,
+                10.5,
+                {**smooth, "craters": 0.7, "crater_r": (0.25, 1.0), "rocks": 3.0, "rock_r": (0.015, 0.06)},
+            ),
+            ("rock field", 10.5, 14.0, {**smooth, "rocks": 45.0, "rock_r": (0.02, 0.10), "rock_exp": 1.5}),
+            ("smooth regolith", 14.0, 17.0, smooth),
+            ("rock field", 17.0, 21.5, {**smooth, "rocks": 45.0, "rock_r": (0.02, 0.10), "rock_exp": 1.5}),
+            ("sparse rocks", 21.5, 25.0, {**smooth, "rocks": 8.0, "rock_r": (0.015, 0.07)}),
+        ],
+        length,
+    )
     f = length / 22.0
-    zones = [ZoneSpec("compacted regolith (stiff)", 3.2 * f, 6.3 * f, -6.0, 8.0, 1.6),
-             ZoneSpec("loose dust (compliant)", 19.25 * f, 21.5 * f, -6.0, 8.0, 0.4)]
+    zones = [
+        ZoneSpec("compacted regolith (stiff)", 3.2 * f, 6.3 * f, -6.0, 8.0, 1.6),
+        ZoneSpec("loose dust (compliant)", 19.25 * f, 21.5 * f, -6.0, 8.0, 0.4),
+    ]
     path = s_curve(length, 0.8, 11.0 * f)
-    return build_terrain("lunalab", regions, zones, path, (-3.0, length + 3.0, -5.0, 7.0), spacing, rng,
-                         undulation=(0.04, 1.5))
+    return build_terrain(
+        "lunalab", regions, zones, path, (-3.0, length + 3.0, -5.0, 7.0), spacing, rng, undulation=(0.04, 1.5)
+    )
 
 
 def _lakeshore(rng, spacing, length):
     sand = {"texture": 0.002, "texture_corr": 0.05, "ripples": 0.003, "ripple_len": 0.14}
-    regions = _scale([
-        ("rippled sand", -3.0, 2.5, sand),
-        ("pebbles", 2.5, 6.0, {"texture": 0.003, "rocks": 160.0, "rock_r": (0.01, 0.035), "rock_h": (0.4, 0.7)}),
-        ("cobbles", 6.0, 9.5, {"texture": 0.003, "rocks": 20.0, "rock_r": (0.03, 0.11)}),
-        ("rippled sand", 9.5, 12.5, {**sand, "rocks": 1.0, "rock_r": (0.01, 0.04)}),
-        ("dense cobbles", 12.5, 17.0, {"texture": 0.003, "rocks": 40.0, "rock_r": (0.03, 0.12)}),
-        ("pebbles and cobbles", 17.0, 20.5, {"texture": 0.003, "rocks": 70.0, "rock_r": (0.012, 0.08)}),
-        ("pebbles", 20.5, 25.0, {"texture": 0.003, "rocks": 160.0, "rock_r": (0.01, 0.035), "rock_h": (0.4, 0.7)}),
-    ], length)
+    regions = _scale(
+        [
+            ("rippled sand", -3.0, 2.5, sand),
+            (
+                "pebbles",
+                2.5,
+                6.0,
+                {"texture": 0.003, "rocks": 160.0, "rock_r": (0.01, 0.035), "rock_h": (0.4, 0.7)},
+            ),
+            ("cobbles", 6.0, 9.5, {"texture": 0.003, "rocks": 20.0, "rock_r": (0.03, 0.11)}),
+            ("rippled sand", 9.5, 12.5, {**sand, "rocks": 1.0, "rock_r": (0.01, 0.04)}),
+            ("dense cobbles", 12.5, 17.0, {"texture": 0.003, "rocks": 40.0, "rock_r": (0.03, 0.12)}),
+            ("pebbles and cobbles", 17.0, 20.5, {"texture": 0.003, "rocks": 70.0, "rock_r": (0.012, 0.08)}),
+            (
+                "pebbles",
+                20.5,
+                25.0,
+                {"texture": 0.003, "rocks": 160.0, "rock_r": (0.01, 0.035), "rock_h": (0.4, 0.7)},
+            ),
+        ],
+        length,
+    )
     f = length / 22.0
-    zones = [ZoneSpec("dry loose sand (compliant)", -3.0, 2.5 * f, -6.0, 8.0, 0.6),
-             ZoneSpec("wet sand matrix (compliant)", 14.75 * f, 17.0 * f, -6.0, 8.0, 0.45),
-             ZoneSpec("compacted beach (stiff)", 17.0 * f, 20.5 * f, -6.0, 8.0, 1.4)]
+    zones = [
+        ZoneSpec("dry loose sand (compliant)", -3.0, 2.5 * f, -6.0, 8.0, 0.6),
+        ZoneSpec("wet sand matrix (compliant)", 14.75 * f, 17.0 * f, -6.0, 8.0, 0.45),
+        ZoneSpec("compacted beach (stiff)", 17.0 * f, 20.5 * f, -6.0, 8.0, 1.4),
+    ]
     path = s_curve(length, -0.7, 12.0 * f)
-    return build_terrain("lakeshore", regions, zones, path, (-3.0, length + 3.0, -6.0, 6.0), spacing, rng,
-                         undulation=(0.05, 2.0), slope=(0.0, -0.03), keep_clear=1.0,
-                         boulders=(0.08, (0.2, 0.5)))
+    return build_terrain(
+        "lakeshore",
+        regions,
+        zones,
+        path,
+        (-3.0, length + 3.0, -6.0, 6.0),
+        spacing,
+        rng,
+        undulation=(0.05, 2.0),
+        slope=(0.0, -0.03),
+        keep_clear=1.0,
+        boulders=(0.08, (0.2, 0.5)),
+    )
 
 
 def _mine(rng, spacing, length):
     track = {"texture": 0.004, "texture_corr": 0.03, "rocks": 2.0, "rock_r": (0.01, 0.04)}
-    regions = _scale([
-        ("compacted track", -3.0, 3.0, track),
-        ("broken rock", 3.0, 7.5, {"texture": 0.008, "texture_corr": 0.05, "rocks": 20.0, "rock_r": (0.02, 0.10)}),
-        ("compacted track", 7.5, 11.5, track),
-        ("rubble", 11.5, 17.0, {"texture": 0.010, "texture_corr": 0.06, "rocks": 35.0, "rock_r": (0.03, 0.13)}),
-        ("broken rock", 17.0, 21.0, {"texture": 0.008, "texture_corr": 0.05, "rocks": 20.0, "rock_r": (0.02, 0.10)}),
-        ("compacted track", 21.0, 25.0, track),
-    ], length)
+    regions = _scale(
+        [
+            ("compacted track", -3.0, 3.0, track),
+            (
+                "broken rock",
+                3.0,
+                7.5,
+                {"texture": 0.008, "texture_corr": 0.05, "rocks": 20.0, "rock_r": (0.02, 0.10)},
+            ),
+            ("compacted track", 7.5, 11.5, track),
+            (
+                "rubble",
+                11.5,
+                17.0,
+                {"texture": 0.010, "texture_corr": 0.06, "rocks": 35.0, "rock_r": (0.03, 0.13)},
+            ),
+            (
+                "broken rock",
+                17.0,
+                21.0,
+                {"texture": 0.008, "texture_corr": 0.05, "rocks": 20.0, "rock_r": (0.02, 0.10)},
+            ),
+            ("compacted track", 21.0, 25.0, track),
+        ],
+        length,
+    )
     f = length / 22.0
-    zones = [ZoneSpec("bare rock slab (stiff)", 5.25 * f, 7.5 * f, -6.0, 8.0, 1.5),
-             ZoneSpec("mud (compliant)", 14.25 * f, 17.0 * f, -6.0, 8.0, 0.4)]
+    zones = [
+        ZoneSpec("bare rock slab (stiff)", 5.25 * f, 7.5 * f, -6.0, 8.0, 1.5),
+        ZoneSpec("mud (compliant)", 14.25 * f, 17.0 * f, -6.0, 8.0, 0.4),
+    ]
     amp, lam = 0.8, 20.0 * f
     path = s_curve(length, amp, lam)
     extent = (-3.0, length + 3.0, -3.5, 5.0)
@@ -557,15 +687,36 @@ def _mine(rng, spacing, length):
     xs, ys = terr.xy()
     yc = amp * (1.0 - np.cos(2 * math.pi * xs / lam))
     floor = np.abs(ys[:, None] - yc[None, :]) < half_width - 0.1
-    verts, tris = tunnel_mesh(xs[0], xs[-1], lambda x: amp * (1.0 - np.cos(2 * math.pi * x / lam)),
-                              lambda x, y: terr.height_at(x, y), half_width, wall_h, crown, rng)
-    return Terrain("mine", terr.heights, terr.origin, terr.spacing, terr.gain, terr.labels, terr.region_names, path,
-                   terr.compliance_labels, terr.compliance_names, floor, ((verts, tris),),
-                   {"tunnel": {"half_width": half_width, "wall_height": wall_h, "crown": crown}})
+    verts, tris = tunnel_mesh(
+        xs[0],
+        xs[-1],
+        lambda x: amp * (1.0 - np.cos(2 * math.pi * x / lam)),
+        lambda x, y: terr.height_at(x, y),
+        half_width,
+        wall_h,
+        crown,
+        rng,
+    )
+    return Terrain(
+        "mine",
+        terr.heights,
+        terr.origin,
+        terr.spacing,
+        terr.gain,
+        terr.labels,
+        terr.region_names,
+        path,
+        terr.compliance_labels,
+        terr.compliance_names,
+        floor,
+        ((verts, tris),),
+        {"tunnel": {"half_width": half_width, "wall_height": wall_h, "crown": crown}},
+    )
 
 
-def tunnel_mesh(x0, x1, centre, floor_height, half_width, wall_h, crown, rng, step=0.05,
-                rough=(0.06, 0.4, 0.015)) -> tuple[np.ndarray, np.ndarray]:
+def tunnel_mesh(
+    x0, x1, centre, floor_height, half_width, wall_h, crown, rng, step=0.05, rough=(0.06, 0.4, 0.015)
+) -> tuple[np.ndarray, np.ndarray]:
     """A rough horseshoe tunnel swept along x: vertical walls ``wall_h`` [m] high topped by an
     elliptic arch rising ``crown`` [m], walls reaching 0.3 m below the floor. ``rough`` = (std [m],
     correlation [m], fine std [m]) of the radial displacement (blasted rock)."""
@@ -573,18 +724,21 @@ def tunnel_mesh(x0, x1, centre, floor_height, half_width, wall_h, crown, rng, st
     # profile: left wall bottom -> top -> arch -> right wall top -> bottom, as (y, z) with normals
     nwall = int(math.ceil((wall_h + 0.3) / step))
     zw = np.linspace(-0.3, wall_h, nwall)
-    arch_len = math.pi * math.sqrt((half_width ** 2 + crown ** 2) / 2)
+    arch_len = math.pi * math.sqrt((half_width**2 + crown**2) / 2)
     na = int(math.ceil(arch_len / step))
     phi = np.linspace(math.pi, 0.0, na)[1:-1]
-    prof_y = np.concatenate([np.full(nwall, -half_width), half_width * np.cos(phi), np.full(nwall, half_width)])
+    prof_y = np.concatenate(
+        [np.full(nwall, -half_width), half_width * np.cos(phi), np.full(nwall, half_width)]
+    )
     prof_z = np.concatenate([zw, wall_h + crown * np.sin(phi), zw[::-1]])
     ny_ = np.concatenate([np.full(nwall, -1.0), np.cos(phi), np.full(nwall, 1.0)])
     nz_ = np.concatenate([np.zeros(nwall), np.sin(phi) * half_width / crown, np.zeros(nwall)])
     nn = np.hypot(ny_, nz_)
     ny_, nz_ = ny_ / nn, nz_ / nn
     npf = len(prof_y)
-    disp = smooth_field((len(xs), npf), step, rough[1], rough[0], rng) + smooth_field((len(xs), npf), step, 0.06,
-                                                                                       rough[2], rng)
+    disp = smooth_field((len(xs), npf), step, rough[1], rough[0], rng) + smooth_field(
+        (len(xs), npf), step, 0.06, rough[2], rng
+    )
     disp = np.abs(disp)  # blasted rock bulges outwards from the nominal profile only
     yc = centre(xs)
     zf = floor_height(xs, yc)

@@ -51,8 +51,17 @@ def save_figure(fig, path) -> Path:
     return p
 
 
-def draw_layer(ax, costmap, layer: str = "v_pc", vmin=None, vmax=None, cmap: str = CMAP, path_xy=None,
-               observed: bool = True, colorbar: bool = True):
+def draw_layer(
+    ax,
+    costmap,
+    layer: str = "v_pc",
+    vmin=None,
+    vmax=None,
+    cmap: str = CMAP,
+    path_xy=None,
+    observed: bool = True,
+    colorbar: bool = True,
+):
     """Draw one layer of a cost map on ``ax`` (unknown hatched grey); returns the image."""
     plt = _mpl()
     a = costmap[layer]
@@ -60,16 +69,43 @@ def draw_layer(ax, costmap, layer: str = "v_pc", vmin=None, vmax=None, cmap: str
     if vmin is None and vmax is None and layer in UNIT_LAYERS:
         vmin, vmax = 0.0, 1.0
     ax.set_facecolor(UNKNOWN_COLOR)
-    ax.add_patch(plt.Rectangle((g.extent[0], g.extent[2]), g.extent[1] - g.extent[0], g.extent[3] - g.extent[2],
-                               facecolor=UNKNOWN_COLOR, edgecolor="none", hatch="///", zorder=0, alpha=0.6))
-    im = ax.imshow(np.ma.masked_invalid(a), origin="lower", extent=g.extent, cmap=cmap, vmin=vmin, vmax=vmax,
-                   interpolation="nearest", zorder=1)
+    ax.add_patch(
+        plt.Rectangle(
+            (g.extent[0], g.extent[2]),
+            g.extent[1] - g.extent[0],
+            g.extent[3] - g.extent[2],
+            facecolor=UNKNOWN_COLOR,
+            edgecolor="none",
+            hatch="///",
+            zorder=0,
+            alpha=0.6,
+        )
+    )
+    im = ax.imshow(
+        np.ma.masked_invalid(a),
+        origin="lower",
+        extent=g.extent,
+        cmap=cmap,
+        vmin=vmin,
+        vmax=vmax,
+        interpolation="nearest",
+        zorder=1,
+    )
     if observed and "observed" in costmap and layer != "observed":
         obs = costmap["observed"] > 0
         if obs.any():
             xc, yc = g.centers()
-            ax.scatter(xc[obs], yc[obs], s=4, c="white", marker="s", linewidths=0, alpha=0.7, zorder=2,
-                       label="observed cells")
+            ax.scatter(
+                xc[obs],
+                yc[obs],
+                s=4,
+                c="white",
+                marker="s",
+                linewidths=0,
+                alpha=0.7,
+                zorder=2,
+                label="observed cells",
+            )
     if path_xy is not None and len(path_xy):
         pxy = np.asarray(path_xy)
         ax.plot(pxy[:, 0], pxy[:, 1], "-", color="crimson", lw=1.2, zorder=3, label="driven path")
@@ -114,9 +150,15 @@ def plot_run_maps(costmap, path_xy=None, path=None, partial: bool = False):
         m = 2
         from roughsense.core.grid import GridGeometry
 
-        sub = GridGeometry(g.resolution, (g.index0[0] + max(cc.min() - m, 0), g.index0[1] + max(rr.min() - m, 0)),
-                           (min(rr.max() + m, g.ny - 1) - max(rr.min() - m, 0) + 1,
-                            min(cc.max() + m, g.nx - 1) - max(cc.min() - m, 0) + 1), g.frame)
+        sub = GridGeometry(
+            g.resolution,
+            (g.index0[0] + max(cc.min() - m, 0), g.index0[1] + max(rr.min() - m, 0)),
+            (
+                min(rr.max() + m, g.ny - 1) - max(rr.min() - m, 0) + 1,
+                min(cc.max() + m, g.nx - 1) - max(cc.min() - m, 0) + 1,
+            ),
+            g.frame,
+        )
         view = costmap.crop(sub)
     aspect = view.geometry.nx / max(view.geometry.ny, 1)
     horizontal = aspect < 1.6
@@ -124,7 +166,9 @@ def plot_run_maps(costmap, path_xy=None, path=None, partial: bool = False):
     if horizontal:
         fig, axes = plt.subplots(1, n, figsize=(min(5.0 * n, 16), 5.2 / max(min(aspect, 1.6), 0.5) * 0.9))
     else:
-        fig, axes = plt.subplots(n, 1, figsize=(min(12, 3 + 2.2 * aspect), 2.0 + 2.6 * n / max(aspect / 2.5, 1)))
+        fig, axes = plt.subplots(
+            n, 1, figsize=(min(12, 3 + 2.2 * aspect), 2.0 + 2.6 * n / max(aspect / 2.5, 1))
+        )
     axes = np.atleast_1d(axes)
     for ax, name in zip(axes, layers):
         draw_layer(ax, view, name, path_xy=path_xy, observed=(name != "v_imu"))

@@ -48,19 +48,41 @@ def _scene(obj, layer=None, cloud=None, trajectory=None, **kw) -> Scene:
     return Scene(obj, layer or "", cloud=cloud, trajectory=trajectory, **kw)
 
 
-def render_3d(obj, layer: str | None = None, cloud=None, trajectory=None, width: int = 960, height: int = 600,
-              camera: str = "oblique", legend: bool = True, **kw) -> np.ndarray:
+def render_3d(
+    obj,
+    layer: str | None = None,
+    cloud=None,
+    trajectory=None,
+    width: int = 960,
+    height: int = 600,
+    camera: str = "oblique",
+    legend: bool = True,
+    **kw,
+) -> np.ndarray:
     """The offscreen 3D render (uint8 RGB ``(height, width, 3)``) of a CostMap, RunView, Scene or path."""
     return render_composite(_scene(obj, layer, cloud, trajectory, **kw), width, height, camera, legend)
 
 
-def show_3d(obj, layer: str | None = None, cloud=None, trajectory=None, width: int = 960, height: int = 600,
-            camera: str = "oblique", legend: bool = True, **kw):
+def show_3d(
+    obj,
+    layer: str | None = None,
+    cloud=None,
+    trajectory=None,
+    width: int = 960,
+    height: int = 600,
+    camera: str = "oblique",
+    legend: bool = True,
+    **kw,
+):
     """An inline ``IPython.display.Image`` of the 3D view (works without a desktop)."""
     from IPython.display import Image
 
-    return Image(data=png_bytes(render_3d(obj, layer, cloud, trajectory, width, height, camera, legend, **kw)),
-                 format="png", width=width, height=height)
+    return Image(
+        data=png_bytes(render_3d(obj, layer, cloud, trajectory, width, height, camera, legend, **kw)),
+        format="png",
+        width=width,
+        height=height,
+    )
 
 
 def show_map(costmap: CostMap, layer: str | None = None, path_xy=None, **kw):
@@ -77,7 +99,9 @@ def plotly_3d(obj, layer: str | None = None, trajectory=None, max_cells: int = 4
     except ImportError:
         from roughsense.errors import RoughSenseError
 
-        raise RoughSenseError("plotly_3d needs plotly (pip install plotly); show_3d works without it") from None
+        raise RoughSenseError(
+            "plotly_3d needs plotly (pip install plotly); show_3d works without it"
+        ) from None
     sc = _scene(obj, layer, None, trajectory)
     mesh = sc.terrain()
     v = np.asarray(mesh.vertices)
@@ -86,15 +110,38 @@ def plotly_3d(obj, layer: str | None = None, trajectory=None, max_cells: int = 4
     if len(t) > 2 * max_cells:
         t = t[: 2 * max_cells]
     colors = [f"rgb({r},{g},{b})" for r, g, b in c[t[:, 0]]]
-    fig = go.Figure(go.Mesh3d(x=v[:, 0], y=v[:, 1], z=v[:, 2], i=t[:, 0], j=t[:, 1], k=t[:, 2],
-                              facecolor=colors, flatshading=True, hoverinfo="skip", name=sc.view))
+    fig = go.Figure(
+        go.Mesh3d(
+            x=v[:, 0],
+            y=v[:, 1],
+            z=v[:, 2],
+            i=t[:, 0],
+            j=t[:, 1],
+            k=t[:, 2],
+            facecolor=colors,
+            flatshading=True,
+            hoverinfo="skip",
+            name=sc.view,
+        )
+    )
     if sc.trajectory is not None:
         tr = sc.trajectory
         z = tr[:, 2] if tr.shape[1] == 3 else np.zeros(len(tr))
-        fig.add_trace(go.Scatter3d(x=tr[:, 0], y=tr[:, 1], z=np.nan_to_num(z) + 0.05, mode="lines",
-                                   line={"color": "crimson", "width": 5}, name="driven path"))
-    fig.update_layout(scene={"aspectmode": "data"}, title=sc.heading().replace("\n", " — "),
-                      margin={"l": 0, "r": 0, "t": 40, "b": 0})
+        fig.add_trace(
+            go.Scatter3d(
+                x=tr[:, 0],
+                y=tr[:, 1],
+                z=np.nan_to_num(z) + 0.05,
+                mode="lines",
+                line={"color": "crimson", "width": 5},
+                name="driven path",
+            )
+        )
+    fig.update_layout(
+        scene={"aspectmode": "data"},
+        title=sc.heading().replace("\n", " — "),
+        margin={"l": 0, "r": 0, "t": 40, "b": 0},
+    )
     return fig
 
 
@@ -161,10 +208,12 @@ class RunView:
 
         from roughsense.viz.figures import draw_layer
 
-        names = [n for n in ("v_pc", "v_imu", "v_corrected") if n in self.costmap] or [self.costmap.default_layer()]
+        names = [n for n in ("v_pc", "v_imu", "v_corrected") if n in self.costmap] or [
+            self.costmap.default_layer()
+        ]
         xy = self.trajectory_xyz
         fig, axes = plt.subplots(1, len(names), figsize=(5.2 * len(names), 4.6), squeeze=False)
-        lo, hi = Scene(self.costmap, names[0], trajectory=xy).bounds()   # the part with data
+        lo, hi = Scene(self.costmap, names[0], trajectory=xy).bounds()  # the part with data
         pad = 4 * self.costmap.geometry.resolution
         for ax, n in zip(axes[0], names):
             draw_layer(ax, self.costmap, n, path_xy=None if xy is None else xy[:, :2])
@@ -192,4 +241,13 @@ def open_run(folder: str | os.PathLike) -> RunView:
     return RunView(Path(src.folder or Path(folder)), src.costmap, dict(src.costmap.meta))
 
 
-__all__ = ["show_3d", "render_3d", "show_map", "plotly_3d", "RunView", "open_run", "cell_colors", "STATUS_VIEW"]
+__all__ = [
+    "show_3d",
+    "render_3d",
+    "show_map",
+    "plotly_3d",
+    "RunView",
+    "open_run",
+    "cell_colors",
+    "STATUS_VIEW",
+]

@@ -63,8 +63,13 @@ def plot_bands(runs: dict, path=None):
         if not any(len(d) for d in data):
             ax.set_title(f"{label}: no pairs")
             continue
-        bp = ax.boxplot([d if len(d) else [np.nan] for d in data], positions=pos, widths=0.8, patch_artist=True,
-                        showfliers=False)
+        bp = ax.boxplot(
+            [d if len(d) else [np.nan] for d in data],
+            positions=pos,
+            widths=0.8,
+            patch_artist=True,
+            showfliers=False,
+        )
         for patch, c in zip(bp["boxes"], cols):
             patch.set_facecolor(c)
             patch.set_alpha(0.75)
@@ -80,9 +85,16 @@ def plot_bands(runs: dict, path=None):
         ax.grid(axis="y", alpha=0.3)
     from matplotlib.patches import Patch
 
-    fig.legend(handles=[Patch(color="#4c72b0", alpha=0.75, label="e_pc (point cloud only)"),
-                        Patch(color="#dd8452", alpha=0.75, label="e_corrected (RLS)")],
-               loc="upper center", ncol=2, fontsize=8, bbox_to_anchor=(0.5, 1.02))
+    fig.legend(
+        handles=[
+            Patch(color="#4c72b0", alpha=0.75, label="e_pc (point cloud only)"),
+            Patch(color="#dd8452", alpha=0.75, label="e_corrected (RLS)"),
+        ],
+        loc="upper center",
+        ncol=2,
+        fontsize=8,
+        bbox_to_anchor=(0.5, 1.02),
+    )
     fig.tight_layout(rect=(0, 0, 1, 0.94))
     if path is None:
         return fig

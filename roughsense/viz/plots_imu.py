@@ -59,7 +59,12 @@ def plot_imu_scores(scores, imu_cfg=None, title: str = "", path: str | os.PathLi
     ax1, ax2, ax3 = fig.subplots(3, 1, sharex=True, height_ratios=[2, 1, 2])
     t = scores.t - (scores.t[0] if len(scores) else 0.0)
     ax1.plot(*_envelope(t, scores.norm_raw), lw=0.6, color="0.6", label="|acc| raw")
-    ax1.plot(*_envelope(t, scores.norm_filtered), lw=0.6, color="C0", label="|filtered acc| (notch per axis): N_hat")
+    ax1.plot(
+        *_envelope(t, scores.norm_filtered),
+        lw=0.6,
+        color="C0",
+        label="|filtered acc| (notch per axis): N_hat",
+    )
     ax1.set_ylabel("acceleration norm [m/s²]")
     ax1.legend(loc="upper right", fontsize=8)
     ax1.grid(alpha=0.3)
@@ -84,8 +89,10 @@ def plot_imu_scores(scores, imu_cfg=None, title: str = "", path: str | os.PathLi
     ax3.legend(h1 + h2, l1 + l2, loc="upper right", fontsize=8)
     if imu_cfg is not None:
         bands = ", ".join(f"{c:g}±{w / 2:g} Hz" for c, w in imu_cfg.notch_bands) or "none"
-        sub = (f"notch: {bands}; window k = {imu_cfg.window}; imu_max = {imu_cfg.imu_max:g} 1/s; "
-               f"gravity: {imu_cfg.gravity}")
+        sub = (
+            f"notch: {bands}; window k = {imu_cfg.window}; imu_max = {imu_cfg.imu_max:g} 1/s; "
+            f"gravity: {imu_cfg.gravity}"
+        )
         title = f"{title}\n{sub}" if title else sub
     fig.suptitle(title, fontsize=10)
     if path is not None:
@@ -104,18 +111,33 @@ def plot_spectra(result, title: str = "", path: str | os.PathLike | None = None)
         if pk:
             ax.plot([p.freq for p in pk], [p.level_db + 2 for p in pk], mk, color=col, ms=6, ls="none")
     for i, (c, w) in enumerate(result.bands):
-        ax.axvspan(c - w / 2, c + w / 2, color="C2", alpha=0.2, lw=0,
-                   label="notch bands (shared lines)" if i == 0 else None)
-        ax.annotate(f"{c:g} Hz", (c, 0.98), xycoords=("data", "axes fraction"), ha="center", va="top", fontsize=8,
-                    color="C2")
+        ax.axvspan(
+            c - w / 2,
+            c + w / 2,
+            color="C2",
+            alpha=0.2,
+            lw=0,
+            label="notch bands (shared lines)" if i == 0 else None,
+        )
+        ax.annotate(
+            f"{c:g} Hz",
+            (c, 0.98),
+            xycoords=("data", "axes fraction"),
+            ha="center",
+            va="top",
+            fontsize=8,
+            color="C2",
+        )
     ax.set_xlim(0, s.sample_rate / 2)
     ax.set_xlabel("frequency [Hz]")
     ax.set_ylabel("PSD, x+y+z [dB re (m/s²)²/Hz]")
     ax.grid(alpha=0.3)
     ax.legend(loc="lower left", fontsize=8)
     n_only = len(result.peaks_moving) - len(result.shared)
-    sub = (f"▼ stationary peaks: {len(result.peaks_stationary)}, ▲ moving peaks: {len(result.peaks_moving)} "
-           f"({n_only} only while moving: terrain), shared: {len(result.shared)}")
+    sub = (
+        f"▼ stationary peaks: {len(result.peaks_stationary)}, ▲ moving peaks: {len(result.peaks_moving)} "
+        f"({n_only} only while moving: terrain), shared: {len(result.shared)}"
+    )
     fig.suptitle(f"{title}\n{sub}" if title else sub, fontsize=10)
     if path is not None:
         save_figure(fig, path)

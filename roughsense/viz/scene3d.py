@@ -46,9 +46,13 @@ from roughsense.viz.figures import CMAP, LAYER_LABELS, UNIT_LAYERS
 STATUS_VIEW = "status"
 #: keys of the interactive window -> view
 VIEW_KEYS = {"1": "v_pc", "2": "v_imu", "3": "v_corrected", "4": STATUS_VIEW}
-VIEW_TITLES = {"v_pc": "V_pc (point-cloud prediction)", "v_imu": "V_imu (IMU observation)",
-               "v_corrected": "V_corrected (RLS-corrected prediction)", STATUS_VIEW: "cell status / unknown"}
-TRAJECTORY_RGB = (0.863, 0.078, 0.235)    # crimson, as in the 2D figures
+VIEW_TITLES = {
+    "v_pc": "V_pc (point-cloud prediction)",
+    "v_imu": "V_imu (IMU observation)",
+    "v_corrected": "V_corrected (RLS-corrected prediction)",
+    STATUS_VIEW: "cell status / unknown",
+}
+TRAJECTORY_RGB = (0.863, 0.078, 0.235)  # crimson, as in the 2D figures
 OBSERVED_RGB = (1.0, 1.0, 1.0)
 BACKGROUND_RGB = (1.0, 1.0, 1.0)
 #: status view: (label, RGB), in order of precedence
@@ -59,10 +63,10 @@ STATUS_CLASSES = (
     ("sparse / degenerate", (0.839, 0.153, 0.157)),
     ("unknown (no points)", UNKNOWN_RGB),
 )
-TRAJECTORY_LIFT = 0.04   # m above the terrain
+TRAJECTORY_LIFT = 0.04  # m above the terrain
 OBSERVED_LIFT = 0.02
 TOP_FOV_DEG = 2.0
-HOLE_FILL_CELLS = 2      # unknown cells this close to cells with a height are drawn (grey)
+HOLE_FILL_CELLS = 2  # unknown cells this close to cells with a height are drawn (grey)
 
 
 class RenderError(RoughSenseError, RuntimeError):
@@ -114,8 +118,9 @@ def load_costmap_source(path: str | os.PathLike) -> CostmapSource:
         if not cand:
             raise InputFileError(f"folder {p} holds no cost map (expected costmap.npz or *_costmap.npz)")
         if len(cand) > 1:
-            raise InputFileError(f"folder {p} holds several cost maps ({', '.join(c.name for c in cand)}): "
-                                 "name the one to use")
+            raise InputFileError(
+                f"folder {p} holds several cost maps ({', '.join(c.name for c in cand)}): name the one to use"
+            )
         p = cand[0]
     cm = CostMap.load(p)
     traj = None
@@ -226,7 +231,9 @@ class Scene:
         if self.trajectory is not None:
             t = np.asarray(self.trajectory, np.float64)
             if t.ndim != 2 or t.shape[1] not in (2, 3):
-                raise CostMapError(f"scene trajectory: expected (n, 2) or (n, 3) positions, got shape {t.shape}")
+                raise CostMapError(
+                    f"scene trajectory: expected (n, 2) or (n, 3) positions, got shape {t.shape}"
+                )
             self.trajectory = t
 
     @classmethod
@@ -263,8 +270,12 @@ class Scene:
 
     def legend_heading(self) -> str:
         """Two short lines for the legend strip: the view and how many cells are known."""
-        name = self.title or {"v_pc": "V_pc (predicted)", "v_imu": "V_imu (observed)", "v_corrected": "V_corrected",
-                              STATUS_VIEW: "cell status"}.get(self.view, self.view)
+        name = self.title or {
+            "v_pc": "V_pc (predicted)",
+            "v_imu": "V_imu (observed)",
+            "v_corrected": "V_corrected",
+            STATUS_VIEW: "cell status",
+        }.get(self.view, self.view)
         layer = self.view if self.view != STATUS_VIEW else self.costmap.default_layer()
         if layer not in self.costmap:
             return name
@@ -334,14 +345,18 @@ class Scene:
         xc, yc = g.centers()
         zc = self.cell_heights()
         z = np.where(np.isfinite(zc), zc, np.nanmedian(zc) if np.isfinite(zc).any() else 0.0)
-        h = 0.42 * g.resolution   # inset so neighbouring outlines stay apart
+        h = 0.42 * g.resolution  # inset so neighbouring outlines stay apart
         w = 0.1 * g.resolution
         cx, cy, cz = xc[obs], yc[obs], z[obs] + OBSERVED_LIFT
         # four thin quads per cell: bottom, right, top, left sides of the outline
-        sides = np.array([[[-h, -h], [h, -h], [h, -h + w], [-h, -h + w]],
-                          [[h - w, -h], [h, -h], [h, h], [h - w, h]],
-                          [[-h, h - w], [h, h - w], [h, h], [-h, h]],
-                          [[-h, -h], [-h + w, -h], [-h + w, h], [-h, h]]])
+        sides = np.array(
+            [
+                [[-h, -h], [h, -h], [h, -h + w], [-h, -h + w]],
+                [[h - w, -h], [h, -h], [h, h], [h - w, h]],
+                [[-h, h - w], [h, h - w], [h, h], [-h, h]],
+                [[-h, -h], [-h + w, -h], [-h + w, h], [-h, h]],
+            ]
+        )
         quads = np.empty((cx.size, 4, 4, 3))
         quads[..., 0] = cx[:, None, None] + sides[None, :, :, 0]
         quads[..., 1] = cy[:, None, None] + sides[None, :, :, 1]
@@ -406,8 +421,9 @@ def quads_mesh(quads: np.ndarray, rgb) -> object:
     m = len(quads)
     base = np.arange(m)[:, None] * 4
     tris = np.concatenate([base + [0, 1, 2], base + [0, 2, 3]], axis=1).reshape(-1, 3)
-    mesh = o3d.geometry.TriangleMesh(o3d.utility.Vector3dVector(quads.reshape(-1, 3)),
-                                     o3d.utility.Vector3iVector(tris.astype(np.int32)))
+    mesh = o3d.geometry.TriangleMesh(
+        o3d.utility.Vector3dVector(quads.reshape(-1, 3)), o3d.utility.Vector3iVector(tris.astype(np.int32))
+    )
     mesh.vertex_colors = o3d.utility.Vector3dVector(np.tile(np.asarray(rgb, float), (4 * m, 1)))
     mesh.vertex_normals = o3d.utility.Vector3dVector(np.tile([0.0, 0.0, 1.0], (4 * m, 1)))
     return mesh
@@ -486,26 +502,28 @@ def cell_plane_mesh(costmap: CostMap, colors: np.ndarray):
     z = fill_heights(z, HOLE_FILL_CELLS)
     keep = np.isfinite(z)
     xc, yc = g.centers()
-    h = g.resolution / 2.0 * 1.03   # a little overlap hides the cracks between tilted neighbours
+    h = g.resolution / 2.0 * 1.03  # a little overlap hides the cracks between tilted neighbours
     corners = np.array([[-h, -h], [h, -h], [h, h], [-h, h]])
     sx = np.zeros(g.shape)
     sy = np.zeros(g.shape)
     if all(n in costmap for n in ("normal_x", "normal_y", "normal_z")):
         nx_, ny_, nz_ = (costmap[n].astype(np.float64) for n in ("normal_x", "normal_y", "normal_z"))
         ok = np.isfinite(nx_) & np.isfinite(ny_) & np.isfinite(nz_) & (np.abs(nz_) > 0.2)
-        sx[ok] = -nx_[ok] / nz_[ok]   # dz/dx of the plane n . p = d
+        sx[ok] = -nx_[ok] / nz_[ok]  # dz/dx of the plane n . p = d
         sy[ok] = -ny_[ok] / nz_[ok]
     xc, yc, z, sx, sy, colors = xc[keep], yc[keep], z[keep], sx[keep], sy[keep], colors[keep]
     n = int(keep.sum())
     verts = np.empty((n, 4, 3))
     verts[:, :, 0] = xc.reshape(-1, 1) + corners[None, :, 0]
     verts[:, :, 1] = yc.reshape(-1, 1) + corners[None, :, 1]
-    verts[:, :, 2] = (z.reshape(-1, 1) + sx.reshape(-1, 1) * corners[None, :, 0]
-                      + sy.reshape(-1, 1) * corners[None, :, 1])
+    verts[:, :, 2] = (
+        z.reshape(-1, 1) + sx.reshape(-1, 1) * corners[None, :, 0] + sy.reshape(-1, 1) * corners[None, :, 1]
+    )
     base = np.arange(n)[:, None] * 4
     tris = np.concatenate([base + [0, 1, 2], base + [0, 2, 3]], axis=1).reshape(-1, 3)
-    mesh = o3d.geometry.TriangleMesh(o3d.utility.Vector3dVector(verts.reshape(-1, 3)),
-                                     o3d.utility.Vector3iVector(tris.astype(np.int32)))
+    mesh = o3d.geometry.TriangleMesh(
+        o3d.utility.Vector3dVector(verts.reshape(-1, 3)), o3d.utility.Vector3iVector(tris.astype(np.int32))
+    )
     mesh.vertex_colors = o3d.utility.Vector3dVector(np.repeat(colors.reshape(-1, 3), 4, axis=0))
     # explicit unit normals (the plane's): without normals Open3D's renderer takes ~30 ms per
     # triangle, and normals computed by Open3D on tiny or flat faces can hold denormals / NaN
@@ -594,9 +612,16 @@ def camera_params(scene: Scene, width: int, height: int, camera: str = "oblique"
         dist = hh / np.tan(np.radians(fov / 2.0))
         zr = float(hi[2] - lo[2])
         cz = float(center[2])
-        return {"projection": "perspective", "fov": fov, "aspect": width / height,
-                "near": max(dist - zr - 1.0, 0.1), "far": dist + zr + 1.0,
-                "center": [cx, cy, cz], "eye": [cx, cy, cz + dist], "up": [0.0, 1.0, 0.0]}
+        return {
+            "projection": "perspective",
+            "fov": fov,
+            "aspect": width / height,
+            "near": max(dist - zr - 1.0, 0.1),
+            "far": dist + zr + 1.0,
+            "center": [cx, cy, cz],
+            "eye": [cx, cy, cz + dist],
+            "up": [0.0, 1.0, 0.0],
+        }
     if camera == "oblique":
         radius = float(np.linalg.norm(hi - lo)) / 2.0 or 1.0
         fov = 40.0
@@ -605,8 +630,16 @@ def camera_params(scene: Scene, width: int, height: int, camera: str = "oblique"
         d = d / np.linalg.norm(d) * np.cos(np.radians(40.0))
         d[2] = np.sin(np.radians(40.0))
         eye = center + d * dist
-        return {"projection": "perspective", "fov": fov, "aspect": width / height, "near": 0.05, "far": dist * 4.0,
-                "center": center.tolist(), "eye": eye.tolist(), "up": [0.0, 0.0, 1.0]}
+        return {
+            "projection": "perspective",
+            "fov": fov,
+            "aspect": width / height,
+            "near": 0.05,
+            "far": dist * 4.0,
+            "center": center.tolist(),
+            "eye": eye.tolist(),
+            "up": [0.0, 0.0, 1.0],
+        }
     raise CostMapError(f"camera '{camera}': expected 'top' or 'oblique'")
 
 
@@ -617,8 +650,9 @@ def apply_camera(o3d_scene, params: dict) -> None:
     if params["projection"] == "ortho":
         cam.set_projection(rendering.Camera.Projection.Ortho, *params["frustum"])
     else:
-        cam.set_projection(params["fov"], params["aspect"], params["near"], params["far"],
-                           rendering.Camera.FovType.Vertical)
+        cam.set_projection(
+            params["fov"], params["aspect"], params["near"], params["far"], rendering.Camera.FovType.Vertical
+        )
     cam.look_at(params["center"], params["eye"], params["up"])
 
 
@@ -642,9 +676,11 @@ del r
 sys.stderr.write("ROUGHSENSE_RENDER_OK %s\\n" % (img.shape,))
 """
 
-INSTALL_HINT = ("Headless rendering needs a Vulkan driver — on Debian/Ubuntu: sudo apt-get install libvulkan1 "
-                "mesa-vulkan-drivers (software Vulkan, no GPU needed) — or a working EGL/OpenGL driver "
-                "(libegl1 libgl1-mesa-dri); with a GPU, its vendor driver.")
+INSTALL_HINT = (
+    "Headless rendering needs a Vulkan driver — on Debian/Ubuntu: sudo apt-get install libvulkan1 "
+    "mesa-vulkan-drivers (software Vulkan, no GPU needed) — or a working EGL/OpenGL driver "
+    "(libegl1 libgl1-mesa-dri); with a GPU, its vendor driver."
+)
 
 
 def check_offscreen() -> None:
@@ -654,13 +690,17 @@ def check_offscreen() -> None:
     if _PROBE_OK or os.environ.get("ROUGHSENSE_RENDER_PROBE", "1") == "0":
         return
     try:
-        proc = subprocess.run([sys.executable, "-c", _PROBE_CODE], capture_output=True, text=True, timeout=180)
+        proc = subprocess.run(
+            [sys.executable, "-c", _PROBE_CODE], capture_output=True, text=True, timeout=180
+        )
     except subprocess.TimeoutExpired:
         raise RenderError("Open3D's offscreen renderer did not start within 180 s. " + INSTALL_HINT) from None
     if proc.returncode != 0 or "ROUGHSENSE_RENDER_OK" not in proc.stderr:
         lines = [ln.strip() for ln in (proc.stderr + proc.stdout).splitlines() if ln.strip()]
         why = "; ".join(lines[-3:]) if lines else f"exit status {proc.returncode}"
-        raise RenderError(f"Open3D's offscreen renderer cannot start on this machine ({why}). " + INSTALL_HINT)
+        raise RenderError(
+            f"Open3D's offscreen renderer cannot start on this machine ({why}). " + INSTALL_HINT
+        )
     _PROBE_OK = True
 
 
@@ -718,7 +758,7 @@ def _render_now(make_geoms, cam: dict, width: int, height: int, point_size: floa
         apply_camera(r.scene, cam)
         img = np.asarray(r.render_to_image()).copy()
     finally:
-        r.scene.clear_geometry()   # Filament aborts if materials outlive their renderables
+        r.scene.clear_geometry()  # Filament aborts if materials outlive their renderables
         del r
     return img[..., :3]
 
@@ -744,16 +784,26 @@ def _render_in_worker(geoms, cam: dict, width: int, height: int, point_size: flo
         src, dst = Path(tmp) / "scene.npz", Path(tmp) / "image.npy"
         np.savez(src, header=np.array(json.dumps(header)), **arrays)
         try:
-            proc = subprocess.run([sys.executable, "-m", "roughsense.viz.scene3d", "--render-worker", str(src), str(dst)],
-                                  capture_output=True, text=True, timeout=900)
+            proc = subprocess.run(
+                [sys.executable, "-m", "roughsense.viz.scene3d", "--render-worker", str(src), str(dst)],
+                capture_output=True,
+                text=True,
+                timeout=900,
+            )
         except subprocess.TimeoutExpired:
-            raise RenderError("Open3D's offscreen renderer did not finish within 900 s. " + INSTALL_HINT) from None
+            raise RenderError(
+                "Open3D's offscreen renderer did not finish within 900 s. " + INSTALL_HINT
+            ) from None
         if proc.returncode != 0 or not dst.is_file():
-            lines = [ln.strip() for ln in (proc.stderr + proc.stdout).splitlines()
-                     if ln.strip() and "GLFW" not in ln]
+            lines = [
+                ln.strip()
+                for ln in (proc.stderr + proc.stdout).splitlines()
+                if ln.strip() and "GLFW" not in ln
+            ]
             why = "; ".join(lines[-3:]) if lines else f"exit status {proc.returncode}"
-            raise RenderError(f"Open3D's offscreen renderer failed (exit status {proc.returncode}: {why}). "
-                              + INSTALL_HINT)
+            raise RenderError(
+                f"Open3D's offscreen renderer failed (exit status {proc.returncode}: {why}). " + INSTALL_HINT
+            )
         return np.load(dst)
 
 
@@ -776,8 +826,9 @@ def _worker_main(src: str, dst: str) -> int:
                 g.colors = o3d.utility.Vector3dVector(z[f"c{i}"])
                 g.normals = o3d.utility.Vector3dVector(np.tile([0.0, 0.0, 1.0], (len(g.points), 1)))
             else:
-                g = o3d.geometry.TriangleMesh(o3d.utility.Vector3dVector(z[f"p{i}"]),
-                                              o3d.utility.Vector3iVector(z[f"t{i}"]))
+                g = o3d.geometry.TriangleMesh(
+                    o3d.utility.Vector3dVector(z[f"p{i}"]), o3d.utility.Vector3iVector(z[f"t{i}"])
+                )
                 g.vertex_colors = o3d.utility.Vector3dVector(z[f"c{i}"])
                 g.vertex_normals = o3d.utility.Vector3dVector(z[f"n{i}"])
             geoms.append((name, g, kind))
@@ -827,12 +878,18 @@ def legend_image(scene: Scene, width: int, height: int) -> np.ndarray:
     if scene.show_observed and scene.observed_mask().any():
         handles.append(Patch(facecolor="#555555", edgecolor=OBSERVED_RGB, lw=1.5, label="observed cell"))
     if handles:
-        fig.legend(handles=handles, loc="upper left", bbox_to_anchor=(0.02, legend_top), fontsize=fs * 0.85,
-                   frameon=False, handlelength=1.4)
+        fig.legend(
+            handles=handles,
+            loc="upper left",
+            bbox_to_anchor=(0.02, legend_top),
+            fontsize=fs * 0.85,
+            frameon=False,
+            handlelength=1.4,
+        )
     fig.canvas.draw()
     img = np.asarray(fig.canvas.buffer_rgba())[..., :3].copy()
     plt.close(fig)
-    if img.shape[:2] != (height, width):   # guard against backend rounding
+    if img.shape[:2] != (height, width):  # guard against backend rounding
         out = np.full((height, width, 3), 255, np.uint8)
         h, w = min(height, img.shape[0]), min(width, img.shape[1])
         out[:h, :w] = img[:h, :w]
@@ -840,8 +897,9 @@ def legend_image(scene: Scene, width: int, height: int) -> np.ndarray:
     return img
 
 
-def render_composite(scene: Scene, width: int = 1280, height: int = 960, camera: str = "oblique",
-                     legend: bool = True) -> np.ndarray:
+def render_composite(
+    scene: Scene, width: int = 1280, height: int = 960, camera: str = "oblique", legend: bool = True
+) -> np.ndarray:
     """The 3D render with the legend strip on its right: uint8 RGB exactly ``(height, width, 3)``."""
     lw = legend_width(width, height) if legend else 0
     img = render_image(scene, width - lw, height, camera)
@@ -860,8 +918,14 @@ def png_bytes(img: np.ndarray) -> bytes:
     return buf.getvalue()
 
 
-def render_png(scene: Scene, path: str | os.PathLike, width: int = 1280, height: int = 960, camera: str = "oblique",
-               legend: bool = True) -> Path:
+def render_png(
+    scene: Scene,
+    path: str | os.PathLike,
+    width: int = 1280,
+    height: int = 960,
+    camera: str = "oblique",
+    legend: bool = True,
+) -> Path:
     """Render the scene offscreen to a ``width`` x ``height`` PNG (legend strip on the right)."""
     data = png_bytes(render_composite(scene, width, height, camera, legend))
     p = Path(path)
@@ -872,9 +936,11 @@ def render_png(scene: Scene, path: str | os.PathLike, width: int = 1280, height:
 
 # --------------------------------------------------------------------------------------------
 # interactive window
-KEY_HELP = ("1 V_pc   2 V_imu   3 V_corrected   4 status/unknown\n"
-            "N / Space next layer   T trajectory   O observed cells\n"
-            "V top / oblique view   R reset view   Q / Esc quit")
+KEY_HELP = (
+    "1 V_pc   2 V_imu   3 V_corrected   4 status/unknown\n"
+    "N / Space next layer   T trajectory   O observed cells\n"
+    "V top / oblique view   R reset view   Q / Esc quit"
+)
 
 
 def has_display() -> bool:
@@ -892,8 +958,10 @@ def show_window(scene: Scene, width: int = 1400, height: int = 900, title: str =
     switches top-down / oblique, R resets the view, Q or Esc closes.
     """
     if not has_display():
-        raise RenderError("no display (DISPLAY / WAYLAND_DISPLAY unset): render offscreen instead, "
-                          "e.g. roughsense view ... --png view.png")
+        raise RenderError(
+            "no display (DISPLAY / WAYLAND_DISPLAY unset): render offscreen instead, "
+            "e.g. roughsense view ... --png view.png"
+        )
     import open3d as o3d
     from open3d.visualization import gui, rendering
 
@@ -1007,8 +1075,9 @@ class NullViewer:
 class PngViewer(NullViewer):
     """Renders the latest cost map offscreen to ``path`` on ``show()`` / ``close()``."""
 
-    def __init__(self, path, layer: str | None = None, width: int = 1280, height: int = 960,
-                 camera: str = "oblique"):
+    def __init__(
+        self, path, layer: str | None = None, width: int = 1280, height: int = 960, camera: str = "oblique"
+    ):
         self.path, self.layer, self.size, self.camera = Path(path), layer, (width, height), camera
         self.scene: Scene | None = None
         self.written: Path | None = None
@@ -1048,10 +1117,30 @@ def make_viewer(kind: str = "none", **kw):
         raise CostMapError(f"viewer '{kind}': expected one of {', '.join(VIEWERS)}") from None
 
 
-__all__ = ["Scene", "CostmapSource", "load_costmap_source", "read_trajectory", "views_of", "cell_colors",
-           "status_classes", "render_image", "render_composite", "render_png", "legend_image", "show_window",
-           "top_view", "TopView", "NullViewer", "PngViewer", "WindowViewer", "make_viewer", "RenderError",
-           "check_offscreen", "STATUS_VIEW", "VIEW_KEYS"]
+__all__ = [
+    "Scene",
+    "CostmapSource",
+    "load_costmap_source",
+    "read_trajectory",
+    "views_of",
+    "cell_colors",
+    "status_classes",
+    "render_image",
+    "render_composite",
+    "render_png",
+    "legend_image",
+    "show_window",
+    "top_view",
+    "TopView",
+    "NullViewer",
+    "PngViewer",
+    "WindowViewer",
+    "make_viewer",
+    "RenderError",
+    "check_offscreen",
+    "STATUS_VIEW",
+    "VIEW_KEYS",
+]
 
 
 if __name__ == "__main__":  # the render worker: python -m roughsense.viz.scene3d --render-worker IN OUT
