@@ -37,3 +37,18 @@ class BagError(RoughSenseError):
 
 class CostMapError(RoughSenseError, ValueError):
     """A cost map file or layer is missing or inconsistent."""
+
+
+class ArgumentError(ConfigError):
+    """A named choice does not exist: an unknown engine, export format, camera, layer view or
+    correction model (the message lists the valid names)."""
+
+
+class RenderError(RoughSenseError, RuntimeError):
+    """A 3D view cannot be shown or rendered on this machine (no display, no GPU/Vulkan driver)."""
+
+
+class RunError(RoughSenseError):
+    """A replay stopped midway; ``.result`` holds the partial run result (whatever was processed)."""
+
+    result: object | None = None

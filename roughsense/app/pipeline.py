@@ -29,14 +29,8 @@ import numpy as np
 from roughsense.config import Config, save_config
 from roughsense.core.costmap import CostMap, _jsonable
 from roughsense.core.estimator import Estimator
-from roughsense.errors import RoughSenseError
+from roughsense.errors import RunError
 from roughsense.io.atomic import atomic_write_text
-
-
-class RunError(RoughSenseError):
-    """A replay stopped midway; ``.result`` holds the partial :class:`RunResult`."""
-
-    result: RunResult | None = None
 
 
 @dataclass

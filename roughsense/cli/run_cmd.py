@@ -21,8 +21,9 @@ def add_arguments(p):
 
 
 def run(args) -> int:
-    from roughsense.app.pipeline import RunError, run_bag
+    from roughsense.app.pipeline import run_bag
     from roughsense.config import load_config
+    from roughsense.errors import RunError
 
     cfg = load_config(args.config)
     try:

@@ -38,7 +38,7 @@ from pathlib import Path
 import numpy as np
 
 from roughsense.core.costmap import CostMap
-from roughsense.errors import CostMapError, InputFileError, RoughSenseError
+from roughsense.errors import CostMapError, InputFileError, RenderError
 from roughsense.io.atomic import atomic_path
 from roughsense.io.costmap_ply import UNKNOWN_RGB, layer_colors
 from roughsense.viz.figures import CMAP, LAYER_LABELS, UNIT_LAYERS
@@ -67,10 +67,6 @@ TRAJECTORY_LIFT = 0.04  # m above the terrain
 OBSERVED_LIFT = 0.02
 TOP_FOV_DEG = 2.0
 HOLE_FILL_CELLS = 2  # unknown cells this close to cells with a height are drawn (grey)
-
-
-class RenderError(RoughSenseError, RuntimeError):
-    """A 3D view cannot be shown or rendered on this machine (no display, no GPU/Vulkan driver)."""
 
 
 # --------------------------------------------------------------------------------------------

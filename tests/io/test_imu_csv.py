@@ -15,10 +15,10 @@ from roughsense.config import Config, ImuConfig, ImuCsvConfig, load_config
 from roughsense.errors import ImuDataError, InputFileError
 from roughsense.io.imu_csv import ImuDataWarning, load_imu_run, read_imu_csv, read_speed_csv
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 BOREALTC = Path(
     os.environ.get(
-        "ROUGHSENSE_BOREALTC", Path(__file__).resolve().parents[2] / "shared" / "data" / "borealtc"
+        "ROUGHSENSE_BOREALTC", Path(__file__).resolve().parents[3] / "shared" / "data" / "borealtc"
     )
 )
 

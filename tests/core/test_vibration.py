@@ -25,10 +25,10 @@ from roughsense.core.vibration import (
 )
 from roughsense.errors import FilterDesignError, ImuDataError
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 BOREALTC = Path(
     os.environ.get(
-        "ROUGHSENSE_BOREALTC", Path(__file__).resolve().parents[2] / "shared" / "data" / "borealtc"
+        "ROUGHSENSE_BOREALTC", Path(__file__).resolve().parents[3] / "shared" / "data" / "borealtc"
     )
 )
 

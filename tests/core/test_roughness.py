@@ -10,8 +10,7 @@ from roughsense.core.cells import CellCloud
 from roughsense.core.grid import GridGeometry
 from roughsense.core.roughness import STATUS, compute_roughness
 from roughsense.errors import PointCloudError
-
-from .conftest import noisy_plane
+from tests.conftest import noisy_plane
 
 CFG = Config()
 

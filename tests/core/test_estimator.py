@@ -7,8 +7,7 @@ from roughsense.config import Config
 from roughsense.core.estimator import BLOCKS, Estimator
 from roughsense.core.records import CloudMap, ImuBatch, Pose, Speed
 from roughsense.core.vibration import score_imu
-
-from .synth import make_map, make_run
+from tests.synth import make_map, make_run
 
 
 @pytest.fixture(scope="module")

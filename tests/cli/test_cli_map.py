@@ -6,8 +6,7 @@ import pytest
 from roughsense.cli import main
 from roughsense.core.costmap import CostMap
 from roughsense.io.clouds import write_cloud
-
-from .conftest import noisy_plane
+from tests.conftest import noisy_plane
 
 
 @pytest.fixture

@@ -9,6 +9,7 @@ import pytest
 from roughsense.cli import main
 from roughsense.core.costmap import CostMap
 from roughsense.core.grid import GridGeometry
+from roughsense.errors import RenderError
 from roughsense.viz import scene3d as viz
 
 VIRIDIS_0 = np.array([68, 1, 84])  # viridis(0.0)
@@ -179,5 +180,5 @@ def test_window_without_display_is_a_clear_error(monkeypatch):
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
     if not viz.sys.platform.startswith("linux"):
         pytest.skip("display detection is for Linux")
-    with pytest.raises(viz.RenderError, match="no display"):
+    with pytest.raises(RenderError, match="no display"):
         viz.show_window(viz.Scene(half_map()))

@@ -5,13 +5,13 @@ import json
 import numpy as np
 import pytest
 
-from roughsense.app.pipeline import RunError, run_bag, run_records
+from roughsense.app.pipeline import run_bag, run_records
 from roughsense.cli import main
 from roughsense.config import Config
 from roughsense.core.costmap import CostMap
+from roughsense.errors import RunError
 from roughsense.io.bag_writer import ros_messages, write_bag, write_messages
-
-from .synth import make_run
+from tests.synth import make_run
 
 CFG = Config()
 

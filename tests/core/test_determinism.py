@@ -12,8 +12,7 @@ from roughsense.core.cells import CellCloud
 from roughsense.core.grid import GridGeometry
 from roughsense.core.predictor import LocalPredictor
 from roughsense.core.roughness import compute_roughness
-
-from .test_predictor import terrain
+from tests.core.test_predictor import terrain
 
 # No coarse fill, and no point more than 1 m above its cell's lowest point nor above the rover's
 # z = 0 + 1 m: the whole-map cut (relative to each cell's lowest point) and the window cut
