@@ -1,4 +1,4 @@
-"""Throughput of writing and reading bags (roughsense.io.bag_writer / bag_reader) in the three formats.
+"""Throughput of writing and reading bags (roughsense.io.bags) in the three formats.
 
     .venv/bin/python benchmarks/bench_bag_io.py [seconds_of_run]
 
@@ -18,9 +18,8 @@ from pathlib import Path
 import numpy as np
 
 from roughsense.core.records import CloudMap, ImuSample, Pose, Speed
-from roughsense.io.bag_reader import open_bag
-from roughsense.io.bag_writer import write_bag
-from roughsense.io.tf_tree import yaw_quaternion
+from roughsense.io.bags import open_bag, write_bag
+from roughsense.io.ros.tf_tree import yaw_quaternion
 
 
 def run(seconds: float):

@@ -201,7 +201,7 @@ def run_bag(
     ``result.problems``. Ctrl-C midway writes the partial outputs and then re-raises
     KeyboardInterrupt.
     """
-    from roughsense.io.bag_reader import open_bag
+    from roughsense.io.bags import open_bag
 
     cfg = cfg or Config()
     with open_bag(path, cfg.bag) as bag:

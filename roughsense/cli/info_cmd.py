@@ -22,7 +22,7 @@ def add_arguments(p):
 
 
 def run(args) -> int:
-    from roughsense.io.bag_reader import bag_info
+    from roughsense.io.bags import bag_info
 
     info = bag_info(args.bag)
     print(info.to_text())
@@ -33,7 +33,7 @@ def run(args) -> int:
         print(f"wrote {args.csv}")
     if args.check:
         from roughsense.config import load_config
-        from roughsense.io.bag_reader import open_bag
+        from roughsense.io.bags import open_bag
 
         cfg = load_config(args.config)
         with open_bag(args.bag, cfg.bag) as bag:

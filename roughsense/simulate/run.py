@@ -347,7 +347,7 @@ def write_run(
     :class:`~roughsense.config.BagConfig` (default topics). Returns the paths by name.
     """
     from roughsense.config import BagConfig
-    from roughsense.io.bag_writer import WRITE_FORMATS, write_bag
+    from roughsense.io.bags import WRITE_FORMATS, write_bag
     from roughsense.simulate.rover import simulate_stationary
 
     if fmt not in WRITE_FORMATS:

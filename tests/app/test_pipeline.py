@@ -10,7 +10,7 @@ from roughsense.cli import main
 from roughsense.config import Config
 from roughsense.core.costmap import CostMap
 from roughsense.errors import RunError
-from roughsense.io.bag_writer import ros_messages, write_bag, write_messages
+from roughsense.io.bags import ros_messages, write_bag, write_messages
 from tests.synth import make_run
 
 CFG = Config()

@@ -1,5 +1,5 @@
 """Bags: real ROS 1 / ROS 2 sqlite3 / ROS 2 mcap files written with rosbags' writers in tmp_path,
-read back with roughsense.io.bag_reader (AnyReader)."""
+read back with roughsense.io.bags (AnyReader)."""
 
 from __future__ import annotations
 
@@ -13,11 +13,18 @@ from roughsense.cli import main as cli_main
 from roughsense.config import BagConfig
 from roughsense.core.records import CloudMap, ImuBatch, ImuSample, Pose, Speed
 from roughsense.errors import BagError, InputFileError
-from roughsense.io.bag_reader import bag_format, bag_info, open_bag
-from roughsense.io.bag_writer import BagMessage, ros_messages, write_bag, write_messages
-from roughsense.io.pointcloud2 import encode_pointcloud2
-from roughsense.io.rosmsg import make_header, time_msg, typestore
-from roughsense.io.tf_tree import compose, inverse, yaw_quaternion
+from roughsense.io.bags import (
+    BagMessage,
+    bag_format,
+    bag_info,
+    open_bag,
+    ros_messages,
+    write_bag,
+    write_messages,
+)
+from roughsense.io.ros.messages import make_header, time_msg, typestore
+from roughsense.io.ros.pointcloud2 import encode_pointcloud2
+from roughsense.io.ros.tf_tree import compose, inverse, yaw_quaternion
 
 FORMATS = {"ros2": "run_sqlite", "ros2-mcap": "run_mcap", "ros1": "run.bag"}
 T0 = 1000.0

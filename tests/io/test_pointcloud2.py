@@ -1,4 +1,4 @@
-"""PointCloud2 decoding from the message's own field table, and encoding (roughsense.io.pointcloud2).
+"""PointCloud2 decoding from the message's own field table, and encoding (roughsense.io.ros.pointcloud2).
 
 Messages are built byte by byte with ``struct`` (independent of the encoder), in the rosbags
 message classes, and also round-tripped through real CDR / ROS 1 serialisation.
@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 
 from roughsense.errors import PointCloudError
-from roughsense.io.pointcloud2 import decode_pointcloud2, encode_pointcloud2
-from roughsense.io.rosmsg import make_header, typestore
+from roughsense.io.ros.messages import make_header, typestore
+from roughsense.io.ros.pointcloud2 import decode_pointcloud2, encode_pointcloud2
 
 TS = typestore(2)
 PF = TS.types["sensor_msgs/msg/PointField"]

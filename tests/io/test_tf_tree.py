@@ -1,11 +1,11 @@
-"""TF tree lookups (roughsense.io.tf_tree) against 4x4 homogeneous matrices computed independently."""
+"""TF tree lookups (roughsense.io.ros.tf_tree) against 4x4 homogeneous matrices computed independently."""
 
 from __future__ import annotations
 
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from roughsense.io.tf_tree import IDENTITY, TfTree, apply, compose, inverse
+from roughsense.io.ros.tf_tree import IDENTITY, TfTree, apply, compose, inverse
 
 
 def _random_transform(rng):

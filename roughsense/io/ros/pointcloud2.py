@@ -10,7 +10,7 @@ clouds, ``is_dense = false``) are dropped and counted — whatever ``is_dense`` 
     >>> cloud.xyz.shape, cloud.n_dropped, cloud.fields["intensity"].shape
     ((n, 3), 12, (n,))
 
-Encoding builds a message object of a rosbags typestore (see :mod:`roughsense.io.rosmsg`)::
+Encoding builds a message object of a rosbags typestore (see :mod:`roughsense.io.ros.messages`)::
 
     >>> msg = encode_pointcloud2(typestore(2), xyz, t_ns=..., frame_id="map",
     ...                          fields={"intensity": values}, dtypes={"intensity": "uint16"})
@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from roughsense.errors import PointCloudError
-from roughsense.io.rosmsg import make_header, stamp_ns
+from roughsense.io.ros.messages import make_header, stamp_ns
 
 #: PointField datatype code -> numpy type (sensor_msgs/PointField constants).
 DATATYPES: dict[int, np.dtype] = {

@@ -1,7 +1,8 @@
 """Write rover runs as real ROS bags with rosbags' own writers (no ROS needed).
 
-This is the one place that encodes RoughSense records as ROS messages (the simulator writes its
-runs through :func:`write_bag`):
+The one bag writer of the package (the simulator writes its runs, and the ROS grid exports their
+bags, through it). It is also the one place that encodes RoughSense records as ROS messages
+(:func:`write_bag`):
 
 =====================  =====================================  ====================================
 record                 message                                topic (``cfg.bag``)
@@ -26,7 +27,7 @@ Formats: ``"ros2"`` (= ``"ros2-sqlite3"``, a folder with ``metadata.yaml`` and a
 beside its destination and moved into place when complete.
 
 For tests and odd cases, :func:`write_messages` writes any list of :class:`BagMessage` — message
-objects of :func:`roughsense.io.rosmsg.typestore` or raw bytes written as they are (corrupt
+objects of :func:`roughsense.io.ros.messages.typestore` or raw bytes written as they are (corrupt
 messages), with any bag times (out-of-order stamps). :func:`ros_messages` gives the messages
 :func:`write_bag` would write, to modify before writing.
 
@@ -49,9 +50,9 @@ import numpy as np
 from roughsense.config import BagConfig
 from roughsense.core.records import CloudMap, ImuBatch, ImuSample, Pose, Speed
 from roughsense.errors import BagError
-from roughsense.io.pointcloud2 import encode_pointcloud2
-from roughsense.io.rosmsg import make_header, s_to_ns, typestore
-from roughsense.io.tf_tree import IDENTITY, Transform, compose, inverse
+from roughsense.io.ros.messages import make_header, pose_msg, s_to_ns, typestore
+from roughsense.io.ros.pointcloud2 import encode_pointcloud2
+from roughsense.io.ros.tf_tree import IDENTITY, Transform, compose, inverse
 
 #: fmt argument -> (ROS version, storage)
 WRITE_FORMATS: dict[str, tuple[int, str]] = {
@@ -166,11 +167,7 @@ def ros_messages(
                     header=make_header(ts, t_ns, odom_frame),
                     child_frame_id=cfg.base_frame,
                     pose=T["geometry_msgs/msg/PoseWithCovariance"](
-                        pose=T["geometry_msgs/msg/Pose"](
-                            position=T["geometry_msgs/msg/Point"](x=T_ob[0], y=T_ob[1], z=T_ob[2]),
-                            orientation=quat(x=T_ob[3], y=T_ob[4], z=T_ob[5], w=T_ob[6]),
-                        ),
-                        covariance=cov,
+                        pose=pose_msg(ts, T_ob[0], T_ob[1], T_ob[2], T_ob[3:]), covariance=cov
                     ),
                     twist=T["geometry_msgs/msg/TwistWithCovariance"](
                         twist=T["geometry_msgs/msg/Twist"](
@@ -224,7 +221,7 @@ def write_messages(
 ) -> Path:
     """Write messages (in the order given; bag time = ``BagMessage.t_ns``) to a new bag at ``path``.
 
-    Message objects must come from :func:`roughsense.io.rosmsg.typestore` of the format's ROS
+    Message objects must come from :func:`roughsense.io.ros.messages.typestore` of the format's ROS
     version; ``bytes`` are written unchanged (e.g. deliberately corrupt messages).
     """
     ver = ros_version(fmt)

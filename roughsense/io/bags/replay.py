@@ -1,0 +1,362 @@
+"""Read a rover run from a ROS 1 ``.bag``, a ROS 2 sqlite3 bag or a ROS 2 ``.mcap`` bag, without ROS.
+
+Built on ``rosbags.highlevel.AnyReader``. Topics and frames come from ``cfg.bag``
+(:class:`~roughsense.config.BagConfig`: the paper's ``/livox/imu``, ``/cloud_map``, ``/tf`` +
+``/tf_static`` for map → base_footprint or ``/odom``, ``/cmd_vel`` or the odometry twist for
+the speed). The source yields typed records of :mod:`roughsense.core.records` in time order:
+
+- :class:`~roughsense.core.records.ImuSample` (or :class:`~roughsense.core.records.ImuBatch` with
+  ``records(batch_imu=True)``) — linear acceleration of every ``sensor_msgs/Imu`` message;
+- :class:`~roughsense.core.records.Pose` — map → base, resolved through the TF chain
+  (e.g. map → odom → base_footprint, any depth, through the lowest common ancestor);
+- :class:`~roughsense.core.records.Speed` — ``|linear.x|`` of ``/cmd_vel`` (Twist or TwistStamped) or
+  the norm of the odometry twist's linear velocity;
+- :class:`~roughsense.core.records.CloudMap` — the decoded ``PointCloud2`` map (finite points only), in
+  the map frame (transformed by TF when the cloud is published in another frame).
+
+Time semantics
+    A record's time is its header stamp (``bag.stamp_source = "header"``); a zero stamp, or a
+    message without header (``geometry_msgs/Twist``), uses the bag (receive) time, and the report
+    says so. ``stamp_source = "bag"`` uses receive times throughout. AnyReader yields messages in
+    receive order; records are re-sorted by stamp across topics in a buffer of
+    ``bag.reorder_window`` seconds. A record that arrives later than that window behind the
+    stream is dropped and reported — except a cloud map, which is re-stamped to the current
+    stream time (the map becomes available then) and reported.
+
+TF semantics (latest transform, causal)
+    Every edge of the TF tree keeps its latest transform (``/tf`` and ``/tf_static``, in receive
+    order). A pose is emitted each time the *lowest dynamic edge* of the chain map → base (the
+    first edge going up from the base frame that is not static; ``odom → base_footprint`` for
+    the usual map → odom → base_footprint tree) is updated, with that transform's stamp, composed
+    with the latest transforms of the other edges. No interpolation: with map → odom at a few Hz
+    and odom → base_footprint at tens of Hz this is what a node doing ``lookupTransform`` at
+    ``Time(0)`` sees. Poses are emitted once the chain can be resolved. With
+    ``pose_source = "odom"`` the odometry pose (``header.frame_id`` → ``child_frame_id``) is
+    brought to map → base through TF when those frames differ from the map / base frames.
+
+Problems that do not stop the run — undecodable messages, non-finite values, out-of-order stamps,
+time jumps, pose gaps, late records, clouds whose frame cannot be resolved, a truncated bag — are
+collected in :attr:`BagSource.report` (a :class:`BagReport`) rather than raised. A missing
+required topic (or one of the wrong type) raises :class:`~roughsense.errors.BagError` listing
+the topics of the bag with their types and counts; a missing path raises
+:class:`~roughsense.errors.InputFileError`, an unreadable bag :class:`~roughsense.errors.BagError`.
+
+    >>> with open_bag("run.bag", cfg.bag) as bag:
+    ...     print(bag.topics, bag.time_range)
+    ...     for rec in bag.records():
+    ...         estimator.feed(rec)
+    ...     print("\\n".join(bag.report.warnings()))
+"""
+
+from __future__ import annotations
+
+import heapq
+import os
+import struct
+from collections.abc import Iterator
+
+import numpy as np
+
+from roughsense.config import BagConfig
+from roughsense.core.records import CloudMap, ImuBatch, ImuSample, Pose, Speed
+from roughsense.errors import BagError, PointCloudError
+from roughsense.io.bags.adapters import ADAPTERS, msgtypes
+from roughsense.io.bags.report import BagReport, tally
+from roughsense.io.bags.storage import TopicSummary, bag_format, format_topics, open_reader, topics_of
+from roughsense.io.ros.messages import stamp_ns
+from roughsense.io.ros.tf_tree import TfTree
+
+IMU_TYPES = msgtypes("imu")
+CLOUD_TYPES = msgtypes("cloud")
+TF_TYPES = msgtypes("tf")
+ODOM_TYPES = msgtypes("odom")
+TWIST_TYPES = msgtypes("twist")
+
+
+class BagSource:
+    """An open bag: :attr:`topics`, :attr:`time_range`, :meth:`records`, :attr:`report`.
+
+    Use :func:`open_bag` (a context manager). ``cloud_fields`` names extra PointCloud2 fields
+    (e.g. ``("intensity",)``) decoded into ``CloudMap.meta["fields"]``.
+    """
+
+    def __init__(self, path: str | os.PathLike, cfg: BagConfig | None = None, cloud_fields: tuple = ()):
+        self.cfg = cfg if cfg is not None else BagConfig()
+        self.path, self.format = bag_format(path)
+        self.cloud_fields = tuple(cloud_fields)
+        self._reader = open_reader(self.path, self.format)
+        self.topics: dict[str, TopicSummary] = topics_of(self._reader)
+        self.report = BagReport(path=str(self.path))
+        self.position: float = self.time_range[0]  #: bag time [s] of the last message read
+        try:
+            self._check_topics()
+        except BagError:
+            self.close()
+            raise
+
+    # ---------------------------------------------------------------- metadata
+    @property
+    def time_range(self) -> tuple[float, float]:
+        """(start, end) bag (receive) time [s]."""
+        r = self._reader
+        if not r.message_count:
+            return (0.0, 0.0)
+        return (r.start_time / 1e9, r.end_time / 1e9)
+
+    def required_topics(self) -> dict[str, tuple[str, tuple[str, ...]]]:
+        """``{topic: (role, accepted types)}`` of the topics the configuration needs."""
+        c = self.cfg
+        req = {
+            c.imu_topic: ("IMU (bag.imu_topic)", IMU_TYPES),
+            c.cloud_topic: ("cloud map (bag.cloud_topic)", CLOUD_TYPES),
+        }
+        if c.pose_source == "tf":
+            req[c.tf_topic] = ("pose via TF (bag.tf_topic, pose_source=tf)", TF_TYPES)
+        else:
+            req[c.odom_topic] = ("pose (bag.odom_topic, pose_source=odom)", ODOM_TYPES)
+        if c.speed_source == "cmd_vel":
+            req.setdefault(c.cmd_vel_topic, ("speed (bag.cmd_vel_topic, speed_source=cmd_vel)", TWIST_TYPES))
+        else:
+            req.setdefault(c.odom_topic, ("speed (bag.odom_topic, speed_source=odom)", ODOM_TYPES))
+        return req
+
+    def _check_topics(self) -> None:
+        problems = []
+        for topic, (role, types) in self.required_topics().items():
+            info = self.topics.get(topic)
+            if info is None:
+                problems.append(f"missing topic {topic} for the {role}, expected type {' or '.join(types)}")
+            elif info.msgtype not in types:
+                problems.append(
+                    f"topic {topic} ({role}) has type {info.msgtype}, expected {' or '.join(types)}"
+                )
+        for topic in (self.cfg.tf_topic, self.cfg.tf_static_topic):
+            info = self.topics.get(topic)
+            if info is not None and info.msgtype not in TF_TYPES:
+                problems.append(f"topic {topic} has type {info.msgtype}, expected {' or '.join(TF_TYPES)}")
+        if problems:
+            raise BagError(
+                f"bag {self.path}: "
+                + "; ".join(problems)
+                + f". The bag has these topics:\n{format_topics(self.topics)}\n"
+                "Set the topic names in the config's bag: section."
+            )
+
+    # ---------------------------------------------------------------- context
+    def close(self) -> None:
+        if self._reader is not None and self._reader.stack is not None:
+            self._reader.close()
+        self._reader = None
+
+    def __enter__(self) -> BagSource:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    # ---------------------------------------------------------------- records
+    def records(self, batch_imu: bool = False, max_batch: int = 1000) -> Iterator:
+        """Time-ordered records of the run (see the module doc). Each call reads the bag again and
+        starts a fresh :attr:`report`. With ``batch_imu`` consecutive IMU samples come as
+        :class:`~roughsense.core.records.ImuBatch` (at most ``max_batch`` samples each)."""
+        if self._reader is None:
+            raise BagError(f"bag {self.path} is closed")
+        self.report = BagReport(path=str(self.path))
+        return Replay(self, batch_imu, max_batch).run()
+
+
+def open_bag(path: str | os.PathLike, cfg: BagConfig | None = None, cloud_fields: tuple = ()) -> BagSource:
+    """Open a bag (ROS 1 ``.bag``, ROS 2 folder / ``.db3`` / ``.mcap``) for reading; a context manager."""
+    return BagSource(path, cfg, cloud_fields)
+
+
+_DECODE_ERRORS = (
+    ValueError,
+    TypeError,
+    IndexError,
+    KeyError,
+    AttributeError,
+    UnicodeDecodeError,
+    struct.error,
+    OverflowError,
+    MemoryError,
+)
+
+
+class Replay:
+    """One pass over the bag: decode (the handlers of :data:`~roughsense.io.bags.adapters.ADAPTERS`),
+    check stamps, sort within the window, emit. Handlers call :meth:`stamp`, :meth:`check_stream`
+    and :meth:`push`, and use :attr:`tree`, :attr:`cfg`, :attr:`report` and :attr:`cloud_fields`."""
+
+    def __init__(self, src: BagSource, batch_imu: bool, max_batch: int):
+        self.src = src
+        self.cfg = src.cfg
+        self.report = src.report
+        self.cloud_fields = src.cloud_fields
+        self.batch_imu = batch_imu
+        self.max_batch = max(1, int(max_batch))
+        self.tree = TfTree()
+        self.heap: list = []
+        self.seq = 0
+        self.max_seen = -(2**62)
+        self.last_emitted = -(2**62)
+        self.window = int(round(self.cfg.reorder_window * 1e9))
+        self.prev_stamp: dict[str, int] = {}
+        self.last_pose_t: int | None = None
+        self.clouds_seen = 0
+        self.clouds_out = 0
+        self.pose_label = self.cfg.tf_topic if self.cfg.pose_source == "tf" else self.cfg.odom_topic
+        self.imu_buf_t: list[float] = []
+        self.imu_buf_a: list[tuple[float, float, float]] = []
+
+    # -- stamps
+    def stamp(self, topic: str, msg, bag_ns: int) -> int:
+        """The time [ns] of a message: its header stamp, else (no header, zero stamp, or
+        ``stamp_source = "bag"``) the bag time; the report notes which."""
+        if self.cfg.stamp_source == "bag":
+            return bag_ns
+        hdr = getattr(msg, "header", None)
+        if hdr is None:
+            self.report.no_header.add(topic)
+            return bag_ns
+        t = stamp_ns(hdr.stamp)
+        if t == 0:
+            tally(self.report.zero_stamps, topic)
+            return bag_ns
+        return t
+
+    def check_stream(self, label: str, t: int, jumps: bool) -> None:
+        """Count an out-of-order stamp of stream ``label``, or (``jumps``) note a time jump."""
+        prev = self.prev_stamp.get(label)
+        if prev is not None:
+            if t < prev:
+                tally(self.report.out_of_order, label)
+                return
+            if jumps and t - prev > self.cfg.max_time_jump * 1e9:
+                self.report.time_jumps.append((label, prev / 1e9, t / 1e9))
+        self.prev_stamp[label] = t
+
+    # -- main loop
+    def run(self) -> Iterator:
+        src, cfg = self.src, self.cfg
+        reader = src._reader
+        wanted = {cfg.imu_topic, cfg.cloud_topic, cfg.tf_topic, cfg.tf_static_topic}
+        if cfg.pose_source == "odom" or cfg.speed_source == "odom":
+            wanted.add(cfg.odom_topic)
+        if cfg.speed_source == "cmd_vel":
+            wanted.add(cfg.cmd_vel_topic)
+        conns = [c for c in reader.connections if c.topic in wanted]
+        it = reader.messages(connections=conns)
+        while True:
+            try:
+                item = next(it)
+            except StopIteration:
+                break
+            except Exception as e:  # a damaged chunk / page: keep what was read, report, stop
+                self.report.truncated = f"{type(e).__name__}: {e} (after bag time {src.position:.3f} s)"
+                break
+            conn, bag_ns, raw = item
+            src.position = bag_ns / 1e9
+            try:
+                msg = reader.deserialize(raw, conn.msgtype)
+            except Exception as e:  # noqa: BLE001 - AnyReaderError and whatever a garbage buffer raises
+                self._corrupt(conn.topic, bag_ns, e)
+                continue
+            adapter = ADAPTERS.get(conn.msgtype)
+            if adapter is None:  # a wanted topic always has a checked type; nothing to adapt otherwise
+                continue
+            try:
+                adapter.handle(self, conn.topic, msg, bag_ns)
+            except PointCloudError as e:
+                self._corrupt(conn.topic, bag_ns, e)
+                continue
+            except _DECODE_ERRORS as e:  # deserialised but inconsistent (e.g. garbage field values)
+                self._corrupt(conn.topic, bag_ns, e)
+                continue
+            yield from self._drain(final=False)
+        yield from self._drain(final=True)
+        yield from self._flush_imu()
+        if self.clouds_seen and not self.clouds_out and self.report.clouds_unresolved:
+            frames = ", ".join(f"'{f}'" for f in sorted(self.report.clouds_unresolved))
+            raise BagError(
+                f"bag {src.path}: the clouds on {cfg.cloud_topic} are in frame {frames}, and no TF chain "
+                f"from '{cfg.map_frame}' (bag.map_frame) to it was found on {cfg.tf_topic} / "
+                f"{cfg.tf_static_topic}; TF frames in the bag: {', '.join(self.tree.frames()) or 'none'}"
+            )
+
+    def _corrupt(self, topic: str, bag_ns: int, e: Exception) -> None:
+        tally(self.report.corrupt, topic)
+        if len(self.report.corrupt_examples) < 10:
+            self.report.corrupt_examples.append(
+                f"{topic} at bag time {bag_ns / 1e9:.3f} s: {type(e).__name__}: {e}"
+            )
+
+    def push(self, t_ns: int, rec) -> None:
+        """Queue a record of time ``t_ns`` for emission in time order."""
+        heapq.heappush(self.heap, (t_ns, self.seq, rec))
+        self.seq += 1
+        if t_ns > self.max_seen:
+            self.max_seen = t_ns
+
+    def _drain(self, final: bool) -> Iterator:
+        limit = self.max_seen - self.window
+        heap = self.heap
+        while heap and (final or heap[0][0] <= limit):
+            t_ns, _, rec = heapq.heappop(heap)
+            if t_ns < self.last_emitted:
+                if isinstance(rec, CloudMap):
+                    self.report.late_clouds += 1
+                    meta = dict(rec.meta)
+                    meta["late_stamp"] = t_ns / 1e9
+                    rec = CloudMap(self.last_emitted / 1e9, rec.points, rec.frame, meta)
+                    t_ns = self.last_emitted
+                else:
+                    tally(self.report.late_dropped, _topic_of(rec, self.cfg, self.pose_label))
+                    continue
+            self.last_emitted = t_ns
+            if isinstance(rec, Pose):
+                if self.last_pose_t is not None and t_ns - self.last_pose_t > self.cfg.max_pose_gap * 1e9:
+                    self.report.pose_gaps.append((self.last_pose_t / 1e9, t_ns / 1e9))
+                self.last_pose_t = t_ns
+            if isinstance(rec, CloudMap):
+                self.clouds_out += 1
+            tally(self.report.counts, type(rec).__name__)
+            if self.batch_imu:
+                if isinstance(rec, ImuSample):
+                    self.imu_buf_t.append(rec.t)
+                    self.imu_buf_a.append((rec.ax, rec.ay, rec.az))
+                    if len(self.imu_buf_t) >= self.max_batch:
+                        yield from self._flush_imu()
+                    continue
+                yield from self._flush_imu()
+            yield rec
+
+    def _flush_imu(self) -> Iterator:
+        if self.imu_buf_t:
+            batch = ImuBatch(
+                np.array(self.imu_buf_t), np.array(self.imu_buf_a, dtype=np.float64).reshape(-1, 3)
+            )
+            self.imu_buf_t, self.imu_buf_a = [], []
+            yield batch
+
+
+def _topic_of(rec, cfg: BagConfig, pose_label: str) -> str:
+    if isinstance(rec, ImuSample):
+        return cfg.imu_topic
+    if isinstance(rec, Pose):
+        return pose_label
+    if isinstance(rec, Speed):
+        return cfg.cmd_vel_topic if cfg.speed_source == "cmd_vel" else cfg.odom_topic
+    return cfg.cloud_topic
+
+
+__all__ = [
+    "BagSource",
+    "Replay",
+    "open_bag",
+    "IMU_TYPES",
+    "CLOUD_TYPES",
+    "TF_TYPES",
+    "ODOM_TYPES",
+    "TWIST_TYPES",
+]

@@ -1,0 +1,87 @@
+"""What went wrong while reading a bag without stopping the run: :class:`BagReport`."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+
+def tally(counts: dict, key, n: int = 1) -> None:
+    """Add ``n`` to ``counts[key]`` (a per-topic / per-frame count of a :class:`BagReport`)."""
+    counts[key] = counts.get(key, 0) + n
+
+
+@dataclass
+class BagReport:
+    """Problems found while reading a bag (warnings, not errors). Counts are per topic."""
+
+    path: str = ""
+    corrupt: dict = field(default_factory=dict)  #: topic -> messages that could not be decoded
+    corrupt_examples: list = field(default_factory=list)  #: first few decode errors (text)
+    nonfinite: dict = field(default_factory=dict)  #: topic -> messages with NaN/inf values, skipped
+    out_of_order: dict = field(default_factory=dict)  #: topic -> stamps earlier than the previous one
+    late_dropped: dict = field(default_factory=dict)  #: topic -> records later than the reorder window
+    late_clouds: int = 0  #: clouds re-stamped because they came late
+    time_jumps: list = field(default_factory=list)  #: (topic, t_before [s], t_after [s])
+    pose_gaps: list = field(default_factory=list)  #: (t_last_pose [s], t_next_pose [s])
+    zero_stamps: dict = field(default_factory=dict)  #: topic -> zero header stamps (bag time used)
+    no_header: set = field(default_factory=set)  #: topics without header (bag time used)
+    nan_points: int = 0  #: non-finite cloud points dropped
+    clouds_unresolved: dict = field(default_factory=dict)  #: cloud frame -> clouds skipped (no TF chain)
+    poses_unresolved: int = 0  #: pose messages that could not be chained to map
+    reparented: list = field(default_factory=list)  #: (frame, old parent, new parent)
+    truncated: str | None = None  #: why reading stopped early, if it did
+    counts: dict = field(default_factory=dict)  #: record type name -> records emitted
+
+    def warnings(self) -> list[str]:
+        """One human-readable line per kind of problem."""
+        out = []
+        for topic, n in sorted(self.corrupt.items()):
+            ex = next((e for e in self.corrupt_examples if e.startswith(topic + " ")), "")
+            out.append(
+                f"{topic}: {n} message(s) could not be decoded and were skipped" + (f" ({ex})" if ex else "")
+            )
+        for topic, n in sorted(self.nonfinite.items()):
+            out.append(f"{topic}: {n} message(s) with non-finite values skipped")
+        for topic, n in sorted(self.out_of_order.items()):
+            out.append(
+                f"{topic}: {n} stamp(s) earlier than the previous message (re-sorted within the window)"
+            )
+        for topic, n in sorted(self.late_dropped.items()):
+            out.append(f"{topic}: {n} record(s) arrived later than the reorder window and were dropped")
+        if self.late_clouds:
+            out.append(f"{self.late_clouds} cloud map(s) arrived late and were re-stamped to the stream time")
+        for topic, t0, t1 in self.time_jumps[:20]:
+            out.append(f"{topic}: time jump of {t1 - t0:.3f} s (from {t0:.3f} s to {t1:.3f} s)")
+        if len(self.time_jumps) > 20:
+            out.append(f"... and {len(self.time_jumps) - 20} more time jumps")
+        for t0, t1 in self.pose_gaps[:20]:
+            out.append(f"no pose for {t1 - t0:.3f} s (from {t0:.3f} s to {t1:.3f} s)")
+        if len(self.pose_gaps) > 20:
+            out.append(f"... and {len(self.pose_gaps) - 20} more pose gaps")
+        for topic, n in sorted(self.zero_stamps.items()):
+            out.append(f"{topic}: {n} zero header stamp(s); bag time used")
+        if self.nan_points:
+            out.append(f"{self.nan_points} non-finite cloud point(s) dropped")
+        for frame, n in sorted(self.clouds_unresolved.items()):
+            out.append(f"{n} cloud(s) in frame '{frame}' skipped: no TF chain to the map frame at the time")
+        if self.poses_unresolved:
+            out.append(f"{self.poses_unresolved} pose update(s) could not be chained to the map frame")
+        for frame, old, new in self.reparented[:5]:
+            out.append(f"TF frame '{frame}' changed parent from '{old}' to '{new}'")
+        if self.truncated:
+            out.append(f"reading stopped early: {self.truncated}")
+        return out
+
+    def notes(self) -> list[str]:
+        """Expected facts worth knowing that are not problems (e.g. stamps taken from bag time)."""
+        return [
+            f"{topic}: messages have no header; bag (receive) time used" for topic in sorted(self.no_header)
+        ]
+
+    @property
+    def ok(self) -> bool:
+        """No problem found (:meth:`notes` do not count)."""
+        return not self.warnings()
+
+
+__all__ = ["BagReport", "tally"]
