@@ -29,9 +29,11 @@ import numpy as np
 from roughsense.config import Config
 from roughsense.core.costmap import CostMap
 from roughsense.core.grid import GridGeometry, cell_keys
+from roughsense.core.models import Model
+from roughsense.core.models.footprint import footprint_layers, footprint_offsets, heading_of
+from roughsense.core.models.suite import SUITE_LAYERS, CorrectionSuite, cell_keys64
 from roughsense.core.predictor import LocalPredictor
 from roughsense.core.records import CloudMap, ImuBatch, ImuSample, Pose, Speed
-from roughsense.core.rls import Rls
 from roughsense.core.vibration import ImuScorer, observe_cell
 
 GLOBAL_LAYERS = (
@@ -49,6 +51,7 @@ GLOBAL_LAYERS = (
     "n_samples",
     "alpha",
     "beta",
+    *SUITE_LAYERS,
 )
 BLOCKS = ("prediction", "observation", "correction", "map_update")
 
@@ -83,6 +86,10 @@ class UpdateRecord:
     pred_ky: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
     pred_v_pc: np.ndarray = field(default_factory=lambda: np.zeros(0, np.float32))
     pred_v_corrected: np.ndarray = field(default_factory=lambda: np.zeros(0, np.float32))
+    pred_v_std: np.ndarray = field(default_factory=lambda: np.zeros(0, np.float32))
+    pred_model: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int8))
+    #: every correction model's prediction of those cells, (models, n), in ``Estimator.models`` order
+    pred_models: np.ndarray = field(default_factory=lambda: np.zeros((0, 0), np.float32))
 
     def row(self) -> dict:
         d = {
@@ -122,7 +129,9 @@ class Estimator:
         self.cfg = cfg or Config()
         self.predictor = LocalPredictor(self.cfg, engine)
         self.scorer = ImuScorer(self.cfg.imu)
-        self.rls = Rls(self.cfg.rls)
+        self.suite = CorrectionSuite(self.cfg)
+        self.rls = self.suite.paper  # the paper's RLS (alpha, beta), always run
+        self.models: tuple[Model, ...] = self.suite.models
         g = self.cfg.grid
         self.costmap = CostMap.empty(GridGeometry(g.resolution, (0, 0), (0, 0), g.frame), GLOBAL_LAYERS)
         self.updates: list[UpdateRecord] = []
@@ -135,6 +144,7 @@ class Estimator:
         self._buf_s: list[np.ndarray] = []
         self._last_imu_t = -math.inf
         self._pending_prediction = False
+        self.heading = 0.0
         self.counts = {"imu": 0, "pose": 0, "speed": 0, "cloud": 0, "imu_dropped": 0}
 
     # -- feeding ---------------------------------------------------------------------------
@@ -236,18 +246,21 @@ class Estimator:
         if left is not None:
             v_pc_left = cm.value_at("v_pc", (left[0] + 0.5) * res, (left[1] + 0.5) * res)
             v_corr_prior = cm.value_at("v_corrected", (left[0] + 0.5) * res, (left[1] + 0.5) * res)
-        # 2. correction
+        # 2. correction: the self-check scores the earlier predictions of the cell left, then
+        #    every model learns from its observation (features as predicted before it)
         t0 = time.perf_counter()
         reason = "none"
         if obs is not None:
-            step = self.rls.update(v_pc_left, obs.value)
+            self.suite.score(left[0], left[1], obs.value)
+            f = _cell_features(cm, left, self.speed)
+            step = self.suite.observe(f, ((left[0] + 0.5) * res, (left[1] + 0.5) * res), obs.value)
             reason = step.reason
         tm["correction"] = (time.perf_counter() - t0) * 1e6
         # 3. prediction around the new pose
         t0 = time.perf_counter()
         local = self.predictor.predict(pose.x, pose.y, pose.z)
         tm["prediction"] = (time.perf_counter() - t0) * 1e6
-        # 4. map update: merge the window, record the observation
+        # 4. map update: merge the window (and its footprint values), record the observation
         t0 = time.perf_counter()
         if local is not None:
             lay = local.layers()
@@ -259,6 +272,8 @@ class Estimator:
                 },
             )
             cm = cm.merge(lm, margin_cells=4 * int(round(cfg.grid.window / res)))
+            if self.suite.fp is not None or "fp_mean" in cfg.correction.regressors:
+                self._footprint(cm, local.geometry)
         if obs is not None:  # alpha, beta: the parameters right after this cell's observation
             cm = _set_cell(
                 cm,
@@ -274,27 +289,59 @@ class Estimator:
             )
         self.costmap = cm
         tm["map_update"] = (time.perf_counter() - t0) * 1e6
-        # the correction applied to every known cell (timed with the correction block)
+        # the correction applied to every known cell, refined near the rover (timed with the
+        # correction block)
         t0 = time.perf_counter()
-        cm.layers["v_corrected"] = self.rls.predict(cm.layers["v_pc"]).astype(np.float32, copy=False)
+        self.suite.correct_map(cm.layers)
+        region = self._region(kx, ky)
         tm["correction"] += (time.perf_counter() - t0) * 1e6
-        rec = self._record(pose, kx, ky, left, v_pc_left, v_corr_prior, obs, reason, tm)
+        rec = self._record(pose, kx, ky, left, v_pc_left, v_corr_prior, obs, reason, tm, region)
         self._cell = (kx, ky)
         self._buf_v, self._buf_s = [], []
         self.updates.append(rec)
         return rec
 
-    def _record(self, pose, kx, ky, left, v_pc_left, v_corr_prior, obs, reason, tm) -> UpdateRecord:
-        P = self.rls.P
+    def _footprint(self, cm: CostMap, window: GridGeometry) -> None:
+        """Footprint V_pc (mean, max under the wheels at the current heading) of the window's cells."""
+        c = self.cfg.correction
+        g = cm.geometry
+        head = heading_of(self.trajectory)
+        self.heading = self.heading if head is None else head
+        off = footprint_offsets(self.heading, c.wheelbase, c.track, g.resolution)
+        r0 = max(window.index0[1] - g.index0[1] - 1, 0)
+        c0 = max(window.index0[0] - g.index0[0] - 1, 0)
+        rows = slice(r0, min(r0 + window.ny + 2, g.ny))
+        cols = slice(c0, min(c0 + window.nx + 2, g.nx))
+        mean, mx = footprint_layers(cm.layers["v_pc"], off, rows, cols)
+        cm.layers["fp_mean"][rows, cols] = mean
+        cm.layers["fp_max"][rows, cols] = mx
+
+    def _region(self, kx: int, ky: int):
+        """Every model, the self-checked choice, v_std and model code for the known cells within
+        ``log_radius`` of the rover's cell; returns what the update record logs."""
         r = self.cfg.estimator.log_radius
         cm = self.costmap
         g = cm.geometry
+        res = g.resolution
         rows = slice(max(ky - r - g.index0[1], 0), max(min(ky + r + 1 - g.index0[1], g.ny), 0))
         cols = slice(max(kx - r - g.index0[0], 0), max(min(kx + r + 1 - g.index0[0], g.nx), 0))
-        vp = cm.layers["v_pc"][rows, cols]
-        vc = cm.layers["v_corrected"][rows, cols]
-        known = np.isfinite(vp)
+        known = np.isfinite(cm.layers["v_pc"][rows, cols])
         rr, cc = np.nonzero(known)
+        rr = rr + rows.start
+        cc = cc + cols.start
+        pkx = (cc + g.index0[0]).astype(np.int64)
+        pky = (rr + g.index0[1]).astype(np.int64)
+        xy = np.c_[(pkx + 0.5) * res, (pky + 0.5) * res]
+        p = self.pose
+        dist = np.hypot(xy[:, 0] - p.x, xy[:, 1] - p.y)
+        P, pub, std, code = self.suite.correct_region(
+            cm.layers, rr, cc, xy, dist, cell_keys64(pkx, pky), self.speed
+        )
+        return pkx, pky, cm.layers["v_pc"][rr, cc].copy(), P, pub, std, code
+
+    def _record(self, pose, kx, ky, left, v_pc_left, v_corr_prior, obs, reason, tm, region) -> UpdateRecord:
+        P = self.rls.P
+        pkx, pky, vp, models, pub, std, code = region
         return UpdateRecord(
             index=len(self.updates),
             t=pose.t,
@@ -317,10 +364,13 @@ class Estimator:
             p01=float(P[0, 1]),
             p11=float(P[1, 1]),
             timing_us=tm,
-            pred_kx=(cc + cols.start + g.index0[0]).astype(np.int64),
-            pred_ky=(rr + rows.start + g.index0[1]).astype(np.int64),
-            pred_v_pc=vp[known].copy(),
-            pred_v_corrected=vc[known].copy(),
+            pred_kx=pkx,
+            pred_ky=pky,
+            pred_v_pc=vp,
+            pred_v_corrected=pub.astype(np.float32),
+            pred_v_std=std.astype(np.float32),
+            pred_model=code.astype(np.int8),
+            pred_models=models.astype(np.float32),
         )
 
     # -- tables ----------------------------------------------------------------------------
@@ -333,9 +383,14 @@ class Estimator:
         """One row per (update, cell around the rover): the predictions made at that update."""
         import pandas as pd
 
+        names = [f"v_{m.key}" for m in self.models if m is not Model.PC]
         if not self.updates:
-            return pd.DataFrame(columns=["update", "t", "kx", "ky", "v_pc", "v_corrected"])
+            return pd.DataFrame(
+                columns=["update", "t", "kx", "ky", "v_pc", "v_corrected", "v_std", "model", *names]
+            )
         n = [u.pred_kx.size for u in self.updates]
+        allm = np.concatenate([u.pred_models.reshape(len(self.models), -1) for u in self.updates], axis=1)
+        extra = {f"v_{m.key}": allm[i] for i, m in enumerate(self.models) if m is not Model.PC}
         return pd.DataFrame(
             {
                 "update": np.repeat([u.index for u in self.updates], n),
@@ -344,6 +399,9 @@ class Estimator:
                 "ky": np.concatenate([u.pred_ky for u in self.updates]),
                 "v_pc": np.concatenate([u.pred_v_pc for u in self.updates]),
                 "v_corrected": np.concatenate([u.pred_v_corrected for u in self.updates]),
+                "v_std": np.concatenate([u.pred_v_std for u in self.updates]),
+                "model": np.concatenate([u.pred_model for u in self.updates]),
+                **extra,
             }
         )
 
@@ -383,6 +441,16 @@ class Estimator:
             }
         )
         return pd.DataFrame(rows)
+
+
+def _cell_features(cm: CostMap, key, speed: float) -> np.ndarray:
+    """The correction models' features (v_pc, fp_mean, fp_max, slope, speed) of one cell as the
+    map holds them now (before its observation changes anything); NaN v_pc if unknown."""
+    g = cm.geometry
+    r, c = key[1] - g.index0[1], key[0] - g.index0[0]
+    if not (0 <= r < g.ny and 0 <= c < g.nx):
+        return np.array([np.nan, np.nan, np.nan, 0.0, speed])
+    return CorrectionSuite.features(cm.layers, np.array([r]), np.array([c]), speed)[0]
 
 
 def _set_cell(cm: CostMap, key, values: dict) -> CostMap:

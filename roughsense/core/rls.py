@@ -141,6 +141,11 @@ class Rls:
         return self._b
 
     @property
+    def residual_var(self) -> float:
+        """Running variance of the accepted prior residuals [score²] (the innovation gate's s²)."""
+        return self._s2
+
+    @property
     def theta(self) -> np.ndarray:
         """``[α, β]`` (a copy)."""
         return np.array([self._a, self._b])

@@ -30,14 +30,32 @@ def test_rls_recovers_known_mapping(run_est):
     assert run_est.rls.beta == pytest.approx(0.1, abs=0.03)
 
 
-def test_correction_applied_to_every_known_cell(run_est):
-    cm = run_est.costmap
+@pytest.fixture(scope="module")
+def paper_est():
+    est = Estimator(Config().replace(correction={"model": "paper"}))
+    est.feed_all(make_run(seed=0))
+    return est
+
+
+@pytest.mark.parametrize("which", ["paper_model", "default_model"])
+def test_paper_correction_applied_to_every_known_cell(which, run_est, paper_est):
+    """correction.model: paper publishes the paper's Eq. 7 over every known cell; every model
+    keeps the paper's line in v_paper with the same RLS."""
+    est = paper_est if which == "paper_model" else run_est
+    cm = est.costmap
     vpc = cm["v_pc"]
     known = np.isfinite(vpc)
     assert known.sum() > 500
-    expect = np.clip(run_est.rls.alpha * vpc[known] + run_est.rls.beta, 0, 1)
-    np.testing.assert_allclose(cm["v_corrected"][known], expect, rtol=1e-6, atol=1e-7)
-    assert np.isnan(cm["v_corrected"][~known]).all()
+    expect = np.clip(est.rls.alpha * vpc[known] + est.rls.beta, 0, 1)
+    layer = "v_corrected" if which == "paper_model" else "v_paper"
+    np.testing.assert_allclose(cm[layer][known], expect, rtol=1e-6, atol=1e-7)
+    assert np.isnan(cm[layer][~known]).all()
+    if which == "paper_model":
+        assert set(np.unique(cm["model"][known])) == {1.0}  # Model.PAPER everywhere
+
+
+def test_paper_rls_is_the_same_whatever_is_published(run_est, paper_est):
+    assert run_est.rls.alpha == paper_est.rls.alpha and run_est.rls.beta == paper_est.rls.beta
 
 
 def test_observation_uses_samples_taken_in_the_cell(run_est):

@@ -1,0 +1,107 @@
+"""Spatial residuals: neighbouring ground shares its mechanics (a soft patch, a compliance change
+that geometry cannot see), so the residual ``V_imu - model`` of an observed cell says something
+about the cells around it.
+
+The residuals are a zero-mean Gaussian process over the ground plane with an exponential
+covariance ``s exp(-d / l)`` plus a nugget ``n`` (observation noise and sub-cell scatter):
+simple kriging. Its three parameters are estimated online from the residuals themselves, by a
+weighted least-squares fit of the exponential variogram ``n + s (1 - exp(-d / l))`` to the
+empirical semivariogram of the observed cells (:func:`fit_variogram`). Away from observed ground
+the kriged residual decays to zero, i.e. to the global model, and its variance grows to ``s``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Variogram:
+    """Exponential variogram ``nugget + sill (1 - exp(-d / length))`` [score², score², m]."""
+
+    nugget: float
+    sill: float
+    length: float
+    n_pairs: int = 0
+
+    def covariance(self, d: np.ndarray) -> np.ndarray:
+        return self.sill * np.exp(-np.asarray(d) / self.length)
+
+
+def default_variogram(r: np.ndarray, length: float) -> Variogram:
+    """Before the residuals say more: half of their variance spatial, half nugget."""
+    v = float(np.var(r)) if r.size >= 2 else 0.01
+    v = max(v, 1e-6)
+    return Variogram(0.5 * v, 0.5 * v, float(length), 0)
+
+
+def fit_variogram(
+    xy: np.ndarray, r: np.ndarray, max_lag: float, bin_width: float, length0: float, min_pairs: int = 30
+) -> Variogram:
+    """Fit the exponential variogram to the empirical semivariogram of residuals ``r`` at ``xy``."""
+    xy = np.asarray(xy, float)
+    r = np.asarray(r, float)
+    n = r.size
+    if n < 4:
+        return default_variogram(r, length0)
+    i, j = np.triu_indices(n, 1)
+    d = np.hypot(xy[i, 0] - xy[j, 0], xy[i, 1] - xy[j, 1])
+    keep = (d <= max_lag) & (d > 0)
+    if keep.sum() < min_pairs:
+        return default_variogram(r, length0)
+    d = d[keep]
+    g = 0.5 * (r[i[keep]] - r[j[keep]]) ** 2
+    nb = max(int(np.ceil(max_lag / bin_width)), 1)
+    b = np.minimum((d / bin_width).astype(np.int64), nb - 1)
+    cnt = np.bincount(b, minlength=nb).astype(float)
+    ok = cnt > 0
+    if ok.sum() < 3:
+        return default_variogram(r, length0)
+    h = np.bincount(b, d, nb)[ok] / cnt[ok]
+    gam = np.bincount(b, g, nb)[ok] / cnt[ok]
+    w = cnt[ok]
+    best = None
+    for length in np.geomspace(0.25, 10.0, 25):
+        f = 1.0 - np.exp(-h / length)
+        A = np.c_[np.ones_like(f), f] * np.sqrt(w)[:, None]
+        y = gam * np.sqrt(w)
+        coef, *_ = np.linalg.lstsq(A, y, rcond=None)
+        nug, sill = float(coef[0]), float(coef[1])
+        if nug < 0 or sill < 0:  # constrained: one of them at zero
+            cands = []
+            s_only = float((f * w) @ gam / max((f * w) @ f, 1e-12))
+            cands.append((0.0, max(s_only, 0.0)))
+            cands.append((float(np.average(gam, weights=w)), 0.0))
+            nug, sill = min(cands, key=lambda c: float(w @ (gam - c[0] - c[1] * f) ** 2))
+        sse = float(w @ (gam - nug - sill * f) ** 2)
+        if best is None or sse < best[0]:
+            best = (sse, nug, sill, float(length))
+    _, nug, sill, length = best
+    return Variogram(max(nug, 1e-6), max(sill, 0.0), length, int(keep.sum()))
+
+
+def krige(
+    targets: np.ndarray, obs_xy: np.ndarray, r: np.ndarray, vg: Variogram, want_var: bool = True
+) -> tuple[np.ndarray, np.ndarray]:
+    """Simple kriging of residuals ``r`` at ``obs_xy`` (m, 2) onto ``targets`` (T, 2): the mean
+    and the posterior variance of the spatial part (the nugget not included)."""
+    from scipy.linalg import cho_factor, cho_solve, solve_triangular
+
+    t = np.asarray(targets, float)
+    o = np.asarray(obs_xy, float)
+    T = t.shape[0]
+    if o.shape[0] == 0 or vg.sill <= 0 or T == 0:
+        return np.zeros(T), np.full(T, max(vg.sill, 0.0))
+    D = np.hypot(o[:, None, 0] - o[None, :, 0], o[:, None, 1] - o[None, :, 1])
+    K = vg.covariance(D)
+    K[np.diag_indices_from(K)] += vg.nugget + 1e-9
+    Ks = vg.covariance(np.hypot(t[:, None, 0] - o[None, :, 0], t[:, None, 1] - o[None, :, 1]))  # (T, m)
+    cf = cho_factor(K, lower=True, check_finite=False)
+    mean = Ks @ cho_solve(cf, np.asarray(r, float), check_finite=False)
+    if not want_var:
+        return mean, np.zeros(T)
+    V = solve_triangular(cf[0], Ks.T, lower=True, check_finite=False)  # (m, T)
+    var = np.maximum(vg.sill - np.einsum("ij,ij->j", V, V), 0.0)
+    return mean, var

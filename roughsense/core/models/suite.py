@@ -1,0 +1,298 @@
+"""Every correction model side by side, the self-check that chooses among them, and the map they write.
+
+One :class:`CorrectionSuite` lives in the estimator. Per update (the paper's order):
+
+1. :meth:`score` — the observation of the cell just left scores every earlier prediction made
+   for that cell, by every model, in the distance band it was made in (the self-check);
+2. :meth:`observe` — the observation updates every model (the paper's RLS, the footprint line,
+   the regression; kriging keeps the observation for its residuals);
+3. :meth:`correct_map` — the whole map gets the model the self-check publishes for the farthest
+   band (a few array operations: cheap on a 160,000-cell map); the paper's line goes to
+   ``v_paper``;
+4. :meth:`correct_region` — the cells within ``estimator.log_radius`` of the rover get every
+   model's prediction (kriging included: it is applied only where observed ground is near), the
+   per-band choice, its predictive standard deviation ``v_std`` and the code of the model used
+   (``model`` layer); these predictions are kept for step 1 of later updates and logged.
+
+Features of a cell: ``v_pc``, ``fp_mean`` / ``fp_max`` (the footprint, :mod:`.footprint`; V_pc
+where the footprint is unknown), ``slope`` (slope_deg / 45) and ``speed`` [m/s].
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+
+import numpy as np
+
+from roughsense.config import Config
+from roughsense.core.models import Model
+from roughsense.core.models.kriging import Variogram, default_variogram, fit_variogram, krige
+from roughsense.core.models.rlsn import RlsN
+from roughsense.core.models.selfcheck import SelfCheck
+from roughsense.core.rls import Rls
+
+FEATURES = ("v_pc", "fp_mean", "fp_max", "slope", "speed")
+#: extra layers the suite keeps in the global cost map
+SUITE_LAYERS = ("v_paper", "v_std", "model", "fp_mean", "fp_max", "kr_paper", "kr_full")
+_HISTORY = 96  # updates whose predictions are kept for the self-check
+_MAX_OBS = 400  # observations used to fit a variogram
+
+
+class CorrectionSuite:
+    def __init__(self, cfg: Config):
+        self.cfg = cfg
+        cc = self.cc = cfg.correction
+        self.res = float(cfg.grid.resolution)
+        self.paper = Rls(cfg.rls)
+        models = [Model.PC, Model.PAPER]
+        self.fp = RlsN(1, cfg.rls, cc.coef_bounds) if cc.footprint else None
+        if self.fp is not None:
+            models.append(Model.FOOTPRINT)
+        regs = [r for r in cc.regressors if cc.footprint or not r.startswith("fp_")] or ["v_pc"]
+        self.reg_cols = [FEATURES.index(r) for r in regs]
+        self.reg = RlsN(len(regs), cfg.rls, cc.coef_bounds) if cc.regression else None
+        if self.reg is not None:
+            models.append(Model.REGRESSION)
+        if cc.kriging:
+            models.append(Model.KRIGING)
+            if self.reg is not None or self.fp is not None:
+                models.append(Model.FULL)
+        self.models = tuple(models)
+        self.index = {m: i for i, m in enumerate(self.models)}
+        self.board = SelfCheck(
+            len(models), cc.band_edges, cc.discount, cc.min_scored, cc.blend, cc.blend_rate
+        )
+        self._oxy = np.zeros((0, 2))
+        self._of = np.zeros((0, len(FEATURES)))
+        self._oy = np.zeros(0)
+        self.variograms: dict[Model, Variogram] = {}
+        self._hist: deque = deque(maxlen=_HISTORY)
+        self._last_kr: dict[Model, np.ndarray] = {}
+
+    # ------------------------------------------------------------------ features
+    @staticmethod
+    def features(layers: dict, rows, cols, speed: float) -> np.ndarray:
+        """(n, 5) features of the cells ``layers[...][rows, cols]`` (index arrays)."""
+        v = layers["v_pc"][rows, cols].astype(float)
+        fm = layers["fp_mean"][rows, cols].astype(float)
+        fx = layers["fp_max"][rows, cols].astype(float)
+        fm = np.where(np.isfinite(fm), fm, v)
+        fx = np.where(np.isfinite(fx), fx, v)
+        sl = layers["slope_deg"][rows, cols].astype(float) / 45.0
+        sl = np.where(np.isfinite(sl), sl, 0.0)
+        return np.c_[v, fm, fx, sl, np.full(v.shape, float(speed))]
+
+    # ------------------------------------------------------------------ models
+    def _base_full(self):
+        return (self.reg, self.reg_cols) if self.reg is not None else (self.fp, [1])
+
+    def predict(self, F: np.ndarray, xy: np.ndarray, want_var: bool = True) -> tuple[np.ndarray, np.ndarray]:
+        """Every model's prediction (M, n), clipped to [0, 1], and its own predictive std (M, n)."""
+        n = F.shape[0]
+        M = len(self.models)
+        P = np.empty((M, n))
+        S = np.ones((M, n))
+        v = F[:, 0]
+        a, b = self.paper.alpha, self.paper.beta
+        Pp = self.paper.P
+        x = np.c_[v, np.ones(n)]
+        paper_pvar = self.paper.residual_var * np.einsum("ij,jk,ik->i", x, Pp, x)
+        paper = np.clip(a * v + b, 0.0, 1.0)
+        s2p = self.paper.residual_var
+        for i, m in enumerate(self.models):
+            if m is Model.PC:
+                P[i] = v
+            elif m is Model.PAPER:
+                P[i] = paper
+                S[i] = np.sqrt(s2p + paper_pvar)
+            elif m is Model.FOOTPRINT:
+                P[i] = np.clip(self.fp.predict(F[:, [1]]), 0.0, 1.0)
+                S[i] = np.sqrt(self.fp.variance(F[:, [1]]))
+            elif m is Model.REGRESSION:
+                P[i] = np.clip(self.reg.predict(F[:, self.reg_cols]), 0.0, 1.0)
+                S[i] = np.sqrt(self.reg.variance(F[:, self.reg_cols]))
+        for m in (Model.KRIGING, Model.FULL):
+            if m not in self.index:
+                continue
+            i = self.index[m]
+            if m is Model.KRIGING:
+                base, base_var = paper, paper_pvar
+            else:
+                rls, cols = self._base_full()
+                base = np.clip(rls.predict(F[:, cols]), 0.0, 1.0)
+                base_var = rls.param_variance(F[:, cols])
+            mean, var, vg = self._krige(m, xy, want_var)
+            P[i] = np.clip(base + mean, 0.0, 1.0)
+            S[i] = np.sqrt(base_var + var + vg.nugget)
+            self._last_kr[m] = mean
+        return P, np.maximum(S, 1e-6)
+
+    def _residuals(self, m: Model, idx) -> np.ndarray:
+        F = self._of[idx]
+        if m is Model.KRIGING:
+            base = np.clip(self.paper.alpha * F[:, 0] + self.paper.beta, 0.0, 1.0)
+        else:
+            rls, cols = self._base_full()
+            base = np.clip(rls.predict(F[:, cols]), 0.0, 1.0)
+        return self._oy[idx] - base
+
+    def _krige(self, m: Model, xy: np.ndarray, want_var: bool):
+        n_obs = self._oy.size
+        vg = self.variograms.get(m) or default_variogram(
+            self._oy[-50:] - self._oy[-50:].mean(), self.cc.length_scale0
+        )
+        if n_obs == 0 or xy.shape[0] == 0:
+            return np.zeros(xy.shape[0]), np.full(xy.shape[0], vg.sill), vg
+        c = xy.mean(axis=0)
+        d = np.hypot(self._oxy[:, 0] - c[0], self._oxy[:, 1] - c[1])
+        reach = float(np.max(np.hypot(xy[:, 0] - c[0], xy[:, 1] - c[1]))) + 3.0 * vg.length
+        near = np.nonzero(d <= reach)[0]
+        if near.size == 0:
+            return np.zeros(xy.shape[0]), np.full(xy.shape[0], vg.sill), vg
+        if near.size > self.cc.kriging_points:
+            near = near[np.argsort(d[near], kind="stable")[: self.cc.kriging_points]]
+        mean, var = krige(xy, self._oxy[near], self._residuals(m, near), vg, want_var)
+        return mean, var, vg
+
+    # ------------------------------------------------------------------ per update
+    def score(self, kx: int, ky: int, v_imu: float) -> int:
+        """The self-check: score every kept prediction of cell (kx, ky) against its observation."""
+        if not math.isfinite(v_imu) or not self._hist:
+            return 0
+        key = _key(np.array([kx]), np.array([ky]))[0]
+        bands, errs, z2 = [], [], []
+        for keys, dist, P, S in self._hist:
+            j = np.searchsorted(keys, key)
+            if j < keys.size and keys[j] == key:
+                e = np.abs(P[:, j] - v_imu)
+                bands.append(dist[j])
+                errs.append(e)
+                z2.append((e / S[:, j]) ** 2)
+        if not bands:
+            return 0
+        self.board.score(self.board.band(np.array(bands)), np.array(errs), np.array(z2))
+        return len(bands)
+
+    def observe(self, f: np.ndarray, xy: tuple[float, float], v_imu: float):
+        """Update every model with one observed cell (features ``f`` (5,) at prediction time)."""
+        step = self.paper.update(float(f[0]), float(v_imu))
+        if not (math.isfinite(v_imu) and np.all(np.isfinite(f))):
+            return step
+        if self.fp is not None:
+            self.fp.update(f[[1]], v_imu)
+        if self.reg is not None:
+            self.reg.update(f[self.reg_cols], v_imu)
+        self._oxy = np.vstack([self._oxy, np.asarray(xy, float)[None]])
+        self._of = np.vstack([self._of, f[None]])
+        self._oy = np.append(self._oy, float(v_imu))
+        n = self._oy.size
+        if self.cc.kriging and (n % self.cc.kriging_refit == 0 or n in (10, 20)):
+            idx = np.arange(max(0, n - _MAX_OBS), n)
+            for m in (Model.KRIGING, Model.FULL):
+                if m in self.index:
+                    self.variograms[m] = fit_variogram(
+                        self._oxy[idx],
+                        self._residuals(m, idx),
+                        self.cc.kriging_max_lag,
+                        self.res,
+                        self.cc.length_scale0,
+                    )
+        return step
+
+    def published_model(self, band: int) -> int:
+        """Index (into ``models``) of the model the self-check publishes for a band."""
+        if self.cc.model != "roughsense":
+            return self.index.get(Model[self.cc.model.upper()], 0)
+        return int(np.argmax(self.board.weights()[band]))
+
+    def correct_map(self, layers: dict) -> None:
+        """Whole map: the paper's line to ``v_paper``; the far band's model to ``v_corrected``,
+        its empirical RMSE to ``v_std``, its code to ``model`` (the region is refined after)."""
+        v = layers["v_pc"]
+        out = layers["v_corrected"]
+        np.multiply(v, np.float32(self.paper.alpha), out=layers["v_paper"])
+        np.add(layers["v_paper"], np.float32(self.paper.beta), out=layers["v_paper"])
+        np.clip(layers["v_paper"], 0.0, 1.0, out=layers["v_paper"])
+        far = self.board.nb - 1
+        i = self.published_model(far)
+        m = self.models[i]
+        if m is Model.PC:
+            np.copyto(out, v)
+        elif m is Model.PAPER:
+            np.copyto(out, layers["v_paper"])
+        else:
+            if m is Model.FOOTPRINT or (m is Model.FULL and self.reg is None):
+                th, cols = self.fp.theta, ["fp_mean"]
+            elif m is Model.KRIGING:
+                th, cols = None, []
+            else:
+                th, cols = self.reg.theta, [FEATURES[c] for c in self.reg_cols]
+            if th is None:
+                np.copyto(out, layers["v_paper"])
+            else:
+                out.fill(np.float32(th[-1]))
+                for c, t in zip(cols, th[:-1], strict=True):
+                    src = layers[c] if c in ("v_pc", "fp_mean", "fp_max") else None
+                    if src is None:
+                        continue  # slope / speed: refined in the region only
+                    out += np.float32(t) * src
+                np.clip(out, 0.0, 1.0, out=out)
+            if m in (Model.KRIGING, Model.FULL):
+                kr = layers["kr_paper" if m is Model.KRIGING else "kr_full"]
+                np.add(out, np.nan_to_num(kr, nan=0.0), out=out)
+                np.clip(out, 0.0, 1.0, out=out)
+            bad = np.isnan(out)
+            np.copyto(out, layers["v_paper"], where=bad)
+        rm = self.board.rmse()[far, i]
+        layers["v_std"][...] = np.float32(rm if math.isfinite(rm) else np.nan)
+        layers["v_std"][np.isnan(v)] = np.nan
+        layers["model"][...] = np.float32(int(m))
+        layers["model"][np.isnan(v)] = np.nan
+
+    def correct_region(
+        self,
+        layers: dict,
+        rr: np.ndarray,
+        cc: np.ndarray,
+        xy: np.ndarray,
+        dist: np.ndarray,
+        keys: np.ndarray,
+        speed: float,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The known cells ``(rr, cc)`` near the rover (centres ``xy``, distance ``dist`` [m]):
+        every model, the published mix, ``v_std`` and ``model``; returns (P (M, n), published,
+        v_std, model code) and keeps the predictions for the self-check."""
+        self._last_kr = {}
+        F = self.features(layers, rr, cc, speed)
+        P, S = self.predict(F, xy)
+        bands = self.board.band(dist)
+        if self.cc.model == "roughsense":
+            W = self.board.weights()[bands]  # (n, M)
+        else:
+            W = np.zeros((bands.size, len(self.models)))
+            W[:, self.published_model(0)] = 1.0
+        pub = np.einsum("nm,mn->n", W, P)
+        cal = self.board.calibration()[bands]  # (n, M)
+        std = np.sqrt(np.einsum("nm,nm,mn->n", W, cal, S * S))
+        code = np.asarray(self.models, np.float32)[np.argmax(W, axis=1)]
+        layers["v_corrected"][rr, cc] = pub
+        layers["v_std"][rr, cc] = std
+        layers["model"][rr, cc] = code
+        for m, name in ((Model.KRIGING, "kr_paper"), (Model.FULL, "kr_full")):
+            if m in self._last_kr:
+                layers[name][rr, cc] = self._last_kr[m]
+        order = np.argsort(keys, kind="stable")
+        self._hist.append(
+            (keys[order], dist[order], P[:, order].astype(np.float32), S[:, order].astype(np.float32))
+        )
+        return P, pub, std, code
+
+
+def _key(kx: np.ndarray, ky: np.ndarray) -> np.ndarray:
+    return (np.asarray(kx, np.int64) << 32) + (np.asarray(ky, np.int64) & 0xFFFFFFFF)
+
+
+def cell_keys64(kx: np.ndarray, ky: np.ndarray) -> np.ndarray:
+    """One int64 per cell (kx, ky), for sorted lookups."""
+    return _key(kx, ky)
