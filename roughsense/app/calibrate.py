@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from roughsense.core.costmap import CostMap
-from roughsense.errors import CostMapError
+from roughsense.errors import ArgumentError, CostMapError
 
 
 @dataclass(frozen=True)
@@ -47,7 +47,7 @@ class Calibration:
 def propose_maxima(costmap: CostMap, percentile: float = 99.0, region=None) -> Calibration:
     """Propose pc_max [m] and imu_max [1/s] from a run's cost map (layers v_pc_raw, v_imu_raw)."""
     if not 0 < percentile <= 100:
-        raise CostMapError(f"percentile = {percentile}: expected a number in (0, 100]")
+        raise ArgumentError(f"percentile = {percentile}: expected a number in (0, 100]")
     mask = np.ones(costmap.geometry.shape, bool)
     if region is not None:
         x0, x1, y0, y1 = region

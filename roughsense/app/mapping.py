@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from roughsense.app.progress import bar, enabled
 from roughsense.config import Config
 from roughsense.core.cells import CellCloud
 from roughsense.core.costmap import CostMap
@@ -52,7 +53,8 @@ def map_cloud(
     engine: str | None = None,
     progress: bool | None = None,
 ) -> MapResult:
-    """V_pc cost map of a cloud file or an (n, 3) array: whole map, or the window around ``pose``."""
+    """V_pc cost map of a cloud file or an (n, 3) array: whole map, or the window around ``pose``.
+    ``progress``: a bar over the plane fits on stderr (None: when stderr is a terminal)."""
     from roughsense.io.clouds import read_cloud
 
     cfg = cfg or Config()
@@ -69,7 +71,10 @@ def map_cloud(
         cf = read_cloud(source)
         pts, dropped, name = cf.points, cf.n_dropped, str(cf.path)
     cloud = CellCloud(pts, cfg.grid.resolution, cfg.grid.frame)
-    rough = compute_roughness(cloud, cfg, pose=pose, engine=engine, progress=progress)
+    with bar(total=len(cloud), desc="plane fits", unit="pt", show=progress, unit_scale=True) as pb:
+        rough = compute_roughness(
+            cloud, cfg, pose=pose, engine=engine, progress=pb.update if enabled(progress) else None
+        )
     st = rough.stats
     if st["known"] == 0:
         raise PointCloudError(

@@ -14,6 +14,7 @@ import argparse
 import importlib
 import sys
 import warnings
+from collections.abc import Iterator, Sequence
 
 COMMANDS: dict[str, str] = {
     "map": "roughsense.cli.map_cmd",
@@ -28,6 +29,37 @@ COMMANDS: dict[str, str] = {
     "view": "roughsense.cli.view_cmd",
     "export": "roughsense.cli.export_cmd",
 }
+
+
+class RegistryChoices(Sequence):
+    """The names of a registry (``module.attribute``, a mapping or a sequence of names) as argparse
+    ``choices``, imported on first use: the choices come from the registry they select from, and
+    ``roughsense --help`` does not import the module behind them. ``extra`` names are appended
+    (e.g. ``"all"``). Give the argument a ``metavar`` (argparse lists the choices in the usage
+    otherwise, at parser construction) and ``%(choices)s`` in its help."""
+
+    def __init__(self, module: str, attribute: str, extra: tuple[str, ...] = ()):
+        self.module, self.attribute, self.extra = module, attribute, tuple(extra)
+        self._names: tuple[str, ...] | None = None
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        if self._names is None:
+            registry = getattr(importlib.import_module(self.module), self.attribute)
+            self._names = tuple(registry) + self.extra
+        return self._names
+
+    def __getitem__(self, i):  # type: ignore[override]
+        return self.names[i]
+
+    def __len__(self) -> int:
+        return len(self.names)
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self.names)
+
+    def __contains__(self, name: object) -> bool:
+        return name in self.names
 
 
 def _format_warning(message, category, filename, lineno, line=None):  # noqa: ARG001

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from roughsense.cli import RegistryChoices
+
 HELP = "simulate a Leo-Rover-like run, replay its bag through the online estimator, evaluate (no data needed)"
 DESCRIPTION = (
     "Simulates a rover run (terrain, raycast LiDAR map, IMU), writes it as a ROS 2 bag with ground truth, "
@@ -12,14 +14,13 @@ DESCRIPTION = (
 
 
 def add_arguments(p):
-    from roughsense.simulate.terrain import TERRAINS
-
     p.add_argument("-o", "--output", metavar="OUTDIR", default="roughsense-demo", help="output folder")
     p.add_argument(
         "--terrain",
-        choices=TERRAINS + ("all",),
+        choices=RegistryChoices("roughsense.simulate.terrain", "TERRAINS", extra=("all",)),
         default="lunalab",
-        help="simulated ground (default lunalab; 'all' for every terrain)",
+        metavar="TERRAIN",
+        help="simulated ground: %(choices)s (default lunalab; 'all' for every terrain)",
     )
     p.add_argument(
         "--speed",

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from roughsense.cli import RegistryChoices
+
 HELP = "cost map V_pc of an exported point-cloud map (.ply, .pcd, .xyz, .pts, .npy)"
 DESCRIPTION = (
     "Bin the map into cells, fit a RANSAC plane per cell and write the RMSE-based vibration "
@@ -24,7 +26,12 @@ def add_arguments(p):
         help="rover position [m]: compute the local window around it (height cut relative to Z)",
     )
     where.add_argument("--whole", action="store_true", help="the whole map (default)")
-    p.add_argument("--engine", choices=("batched", "open3d"), help="plane-fit engine (default: config)")
+    p.add_argument(
+        "--engine",
+        choices=RegistryChoices("roughsense.core.roughness", "ENGINES"),
+        metavar="ENGINE",
+        help="plane-fit engine: %(choices)s (default: config)",
+    )
     p.add_argument("--layer", default="v_pc", help="layer drawn in the PNG and PLY (default v_pc)")
     p.add_argument("-o", "--output", metavar="OUTDIR", default="roughsense-map", help="output folder")
 

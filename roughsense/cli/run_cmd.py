@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from roughsense.cli import RegistryChoices
+
 HELP = "replay a ROS 1 / ROS 2 (sqlite3, mcap) bag: online RLS-corrected cost map, logs, timing"
 DESCRIPTION = (
     "Replay a bag holding the IMU, the accumulated SLAM cloud, the rover pose (TF or odometry) and its "
@@ -15,7 +17,12 @@ DESCRIPTION = (
 def add_arguments(p):
     p.add_argument("bag", metavar="BAG", help="ROS 1 .bag, ROS 2 bag folder / .db3, or .mcap")
     p.add_argument("--config", metavar="FILE", help="YAML file of config overrides (topics: bag: section)")
-    p.add_argument("--engine", choices=("batched", "open3d"), help="plane-fit engine (default: config)")
+    p.add_argument(
+        "--engine",
+        choices=RegistryChoices("roughsense.core.roughness", "ENGINES"),
+        metavar="ENGINE",
+        help="plane-fit engine: %(choices)s (default: config)",
+    )
     p.add_argument("--evaluate", action="store_true", help="also run the paper's evaluation on the result")
     p.add_argument("-o", "--output", metavar="OUTDIR", default="roughsense-run", help="output folder")
 

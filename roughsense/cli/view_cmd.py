@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from roughsense.cli import RegistryChoices
+
 HELP = "3D view of a cost map or run folder: interactive Open3D window, or --png offscreen"
 DESCRIPTION = (
     "Show the terrain coloured by a layer (the cost map's cell planes, or the map cloud with --cloud), the driven "
@@ -28,9 +30,10 @@ def add_arguments(p):
     p.add_argument("--png", metavar="FILE", help="render offscreen to this PNG instead of opening a window")
     p.add_argument(
         "--camera",
-        choices=("oblique", "top"),
+        choices=RegistryChoices("roughsense.viz.camera", "CAMERAS"),
         default="oblique",
-        help="PNG camera: oblique 3D view (default) or top-down",
+        metavar="CAMERA",
+        help="PNG camera: %(choices)s (default oblique: a 3D view; top: top-down)",
     )
     p.add_argument(
         "--width", type=int, default=1280, metavar="PX", help="image / window width (default 1280)"

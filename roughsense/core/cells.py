@@ -11,8 +11,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from roughsense.core import kernels as K
 from roughsense.core.grid import GridGeometry
+from roughsense.core.kernels.binning import bin_points, key_bounds
+from roughsense.core.kernels.hashing import cell_signatures
 from roughsense.errors import PointCloudError
 
 
@@ -22,7 +23,7 @@ class CellCloud:
     def __init__(self, points: np.ndarray, resolution: float, frame: str = "map"):
         pts = np.ascontiguousarray(points, dtype=np.float64)
         if pts.ndim != 2 or pts.shape[1] != 3:
-            raise ValueError(f"points must have shape (n, 3), got {pts.shape}")
+            raise PointCloudError(f"points must have shape (n, 3), got {pts.shape}")
         self.resolution = float(resolution)
         self.frame = frame
         self._sig = None
@@ -31,7 +32,7 @@ class CellCloud:
             self.points = pts
             self.starts = np.zeros(1, np.int64)
             return
-        kx0, ky0, kx1, ky1, finite = K.key_bounds(pts, self.resolution)
+        kx0, ky0, kx1, ky1, finite = key_bounds(pts, self.resolution)
         if not finite:
             bad = int((~np.isfinite(pts).all(axis=1)).sum())
             raise PointCloudError(
@@ -40,7 +41,7 @@ class CellCloud:
             )
         self.geometry = GridGeometry.from_keys(kx0, ky0, kx1, ky1, self.resolution, frame)
         lin = np.empty(pts.shape[0], np.int32 if self.geometry.size < 2**31 - 1 else np.int64)
-        self.points, self.starts = K.bin_points(
+        self.points, self.starts = bin_points(
             pts, self.resolution, kx0, ky0, self.geometry.nx, self.geometry.ny, lin
         )
 
@@ -51,7 +52,7 @@ class CellCloud:
         whose signature did not change between two clouds holds the same points. Computed once,
         on first use (one pass over the sorted points)."""
         if self._sig is None:
-            self._sig = K.cell_signatures(self.points, self.starts)
+            self._sig = cell_signatures(self.points, self.starts)
         return self._sig
 
     def __len__(self) -> int:

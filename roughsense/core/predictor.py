@@ -28,19 +28,20 @@ import math
 import numpy as np
 
 from roughsense.config import Config
-from roughsense.core import kernels as K
 from roughsense.core.cells import CellCloud
-from roughsense.core.grid import GridGeometry, window_cells
+from roughsense.core.grid import GridGeometry
+from roughsense.core.kernels.cache import window_fits
+from roughsense.core.kernels.hashing import cell_hashes
+from roughsense.core.kernels.planefit import empty_fits
 from roughsense.core.roughness import (
-    ENGINES,
     CellFits,
     RoughnessResult,
-    _fill_from_coarse,
-    _result,
+    assemble_result,
+    fill_from_coarse,
     fit_batched,
+    get_engine,
 )
-
-_FIELDS = ("rmse", "n_points", "inlier_ratio", "normal", "z", "status")
+from roughsense.errors import ConfigError
 
 
 class FitCache:
@@ -71,7 +72,7 @@ class FitCache:
         rstart, rbeg, rend, kx, ky = ranges
         C = rstart.shape[0] - 1
         zr = np.full(C, zref)
-        hashes = K.cell_hashes(
+        hashes = cell_hashes(
             cloud.points.view(np.uint64),
             rstart,
             rbeg,
@@ -153,7 +154,7 @@ class ArrayFitCache:
 
     @staticmethod
     def _rows(C: int):
-        return (np.zeros(C, np.uint64), np.full(C, -1, np.int64), K.empty_fits(C))
+        return (np.zeros(C, np.uint64), np.full(C, -1, np.int64), empty_fits(C))
 
     def __len__(self) -> int:
         return int((self.fine[1] >= 0).sum() + (self.coarse[1] >= 0).sum())
@@ -204,7 +205,7 @@ class LocalPredictor:
     def __init__(self, cfg: Config | None = None, engine: str | None = None):
         self.cfg = cfg or Config()
         self.engine = engine or self.cfg.roughness.engine
-        self._fit = ENGINES[self.engine]
+        self._fit = get_engine(self.engine)
         self._fast = self._fit is fit_batched
         self.cloud: CellCloud | None = None
         self.cache = ArrayFitCache(self.cfg.grid.coarse_factor) if self._fast else FitCache()
@@ -220,7 +221,7 @@ class LocalPredictor:
         g = self.cfg.grid
         if isinstance(points, CellCloud):
             if not math.isclose(points.resolution, g.resolution, rel_tol=1e-12):
-                raise ValueError(
+                raise ConfigError(
                     f"CellCloud resolution {points.resolution} m != grid.resolution {g.resolution} m"
                 )
             self.cloud = points
@@ -240,23 +241,21 @@ class LocalPredictor:
         if self.cloud is None or len(self.cloud) == 0:
             return None
         g = self.cfg.grid
-        if geometry is None:
-            res = g.resolution
-            h = window_cells(g.window, res)
-            kx, ky = math.floor(x / res), math.floor(y / res)
-            geom = GridGeometry(res, (kx - h, ky - h), (2 * h + 1, 2 * h + 1), g.frame)
-        else:
-            geom = geometry
+        geom = (
+            geometry
+            if geometry is not None
+            else GridGeometry.window_around(x, y, g.resolution, g.window, g.frame)
+        )
         if not self._fast:
             fits = self.cache.fits(self._fit, self.cloud, self.cloud.ranges(geom), z, False, self.cfg)
             filled = np.zeros(geom.size, bool)
             if g.fill_from_coarse:
                 filled = self._fill(geom, fits, z)
-            return _result(geom, fits, filled, self.cfg)
+            return assemble_result(geom, fits, filled, self.cfg)
         rc = self.cfg.roughness
         c = self.cache
         sig, zlo, zhi = self._sig
-        out, filled, hits, misses, self._buf = K.window_fits(
+        out, filled, hits, misses, self._buf = window_fits(
             self.cloud.points,
             self.cloud.starts,
             c.g0,
@@ -286,7 +285,7 @@ class LocalPredictor:
         )
         c.hits += hits
         c.misses += misses
-        return _result(geom, CellFits(*out), filled, self.cfg)
+        return assemble_result(geom, CellFits(*out), filled, self.cfg)
 
     def _fill(self, geom: GridGeometry, fits: CellFits, z: float) -> np.ndarray:
         """Coarse fill of the plain (non-compiled) path, with the coarse fits cached too."""
@@ -297,4 +296,4 @@ class LocalPredictor:
                 self._fit, cloud, ranges, z, cell_min_mode, cfg, tag=tag, resolution=resolution
             )
 
-        return _fill_from_coarse(self.cloud, geom, fits, cached, z, False, self.cfg)
+        return fill_from_coarse(self.cloud, geom, fits, cached, z, False, self.cfg)

@@ -33,12 +33,21 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from roughsense.config import Config
-from roughsense.core import kernels as K
 from roughsense.core.cells import CellCloud
 from roughsense.core.grid import GridGeometry
-from roughsense.errors import PointCloudError
+from roughsense.core.kernels.planefit import (
+    center_and_check,
+    empty_fits,
+    finish_plane,
+    fit_cells,
+    fit_cells_parallel,
+    gather_select,
+)
+from roughsense.core.layers import NO_POINTS, Status
+from roughsense.errors import ArgumentError, PointCloudError
 
-STATUS = {"ok": K.OK, "empty": K.EMPTY, "sparse": K.SPARSE, "degenerate": K.DEGENERATE}
+#: fields of :class:`CellFits`, in the order the kernels return them
+FIT_FIELDS = ("rmse", "n_points", "inlier_ratio", "normal", "z", "status")
 
 
 @dataclass
@@ -65,7 +74,7 @@ class RoughnessResult:
     normal: np.ndarray  # unit plane normal, nz >= 0
     slope_deg: np.ndarray  # angle of the plane to the horizontal [deg]
     z: np.ndarray  # plane height at the cell centre [m]
-    status: np.ndarray  # 0 ok, 1 empty, 2 sparse, 3 degenerate (see STATUS)
+    status: np.ndarray  # a roughsense.core.layers.Status code per cell
     filled: np.ndarray  # True where the value comes from the coarser cell
     stats: dict = field(default_factory=dict)
 
@@ -134,11 +143,11 @@ def fit_batched(
         prev = numba.get_num_threads()
         numba.set_num_threads(threads)
         try:
-            out = K.fit_cells_parallel(*args, 8 * threads)
+            out = fit_cells_parallel(*args, 8 * threads)
         finally:
             numba.set_num_threads(prev)
     else:
-        out = K.fit_cells(*args)
+        out = fit_cells(*args)
     return CellFits(*out)
 
 
@@ -163,43 +172,36 @@ def fit_open3d(
     rstart, rbeg, rend, kx, ky = ranges
     rc, g = cfg.roughness, cfg.grid
     C = rstart.shape[0] - 1
-    fits = CellFits(
-        np.full(C, np.nan),
-        np.zeros(C, np.int64),
-        np.full(C, np.nan),
-        np.full((C, 3), np.nan),
-        np.full(C, np.nan),
-        np.zeros(C, np.int8),
-    )
+    fits = CellFits(*empty_fits(C))
     sizes = np.add.reduceat(rend - rbeg, rstart[:-1]) if C else np.zeros(0, np.int64)
     buf = np.empty((max(int(sizes.max()) if C else 1, 1), 3))
     o3d.utility.random.seed(rc.seed)
     res = cloud.resolution if resolution is None else resolution
     for c in range(C):
-        n = K.gather_select(cloud.points, rstart, rbeg, rend, c, zref[c], cell_min_mode, g.height_cut, buf)
+        n = gather_select(cloud.points, rstart, rbeg, rend, c, zref[c], cell_min_mode, g.height_cut, buf)
         fits.n_points[c] = n
         if n == 0:
-            fits.status[c] = K.EMPTY
+            fits.status[c] = Status.EMPTY
             continue
         if n < g.min_points:
-            fits.status[c] = K.SPARSE
+            fits.status[c] = Status.SPARSE
             continue
-        mx, my, mz, collinear = K.center_and_check(buf, n)
+        mx, my, mz, collinear = center_and_check(buf, n)
         if collinear:
-            fits.status[c] = K.DEGENERATE
+            fits.status[c] = Status.DEGENERATE
             continue
         pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(buf[:n]))
         try:
             model, _ = pcd.segment_plane(rc.inlier_threshold, 3, rc.iterations)
         except RuntimeError:
-            fits.status[c] = K.DEGENERATE
+            fits.status[c] = Status.DEGENERATE
             continue
         a, b, cc, d = (float(v) for v in model)
         nn = np.sqrt(a * a + b * b + cc * cc)
         if not nn > 0:
-            fits.status[c] = K.DEGENERATE
+            fits.status[c] = Status.DEGENERATE
             continue
-        e, ir, nx, ny, nz, px, py, pz = K.finish_plane(
+        e, ir, nx, ny, nz, px, py, pz = finish_plane(
             buf, n, a / nn, b / nn, cc / nn, -d / nn, rc.inlier_threshold, rc.refine
         )
         fits.rmse[c], fits.inlier_ratio[c] = e, ir
@@ -213,11 +215,12 @@ Engine = Callable[..., CellFits]  # (cloud, ranges, zref, cell_min_mode, cfg, re
 ENGINES: dict[str, Engine] = {"batched": fit_batched, "open3d": fit_open3d}
 
 
-def _engine(name: str) -> Engine:
+def get_engine(name: str) -> Engine:
+    """The roughness engine registered as ``name`` (:data:`ENGINES`)."""
     try:
         return ENGINES[name]
     except KeyError:
-        raise PointCloudError(
+        raise ArgumentError(
             f"unknown roughness engine {name!r}: expected one of {', '.join(ENGINES)}"
         ) from None
 
@@ -229,11 +232,12 @@ def compute_roughness(
     pose: tuple | None = None,
     geometry: GridGeometry | None = None,
     engine: str | None = None,
-    progress: bool | None = False,
+    progress: Callable[[int], object] | None = None,
 ) -> RoughnessResult:
     """V_pc per cell of the whole map (default), of the window around ``pose = (x, y, z)``, or of
     an explicit ``geometry``. ``cloud`` is a :class:`CellCloud` or an (n, 3) array [m].
-    ``progress``: show a bar over the cells (None: when stderr is a terminal) on large grids."""
+    ``progress``: called with the number of points fitted after each chunk of cells (e.g. a
+    progress bar's ``update``); they add up to the points of the grid's cells."""
     cfg = cfg or Config()
     g = cfg.grid
     if not isinstance(cloud, CellCloud):
@@ -247,9 +251,9 @@ def compute_roughness(
             if pose is not None
             else cloud.geometry
         )
-    fit = _engine(engine or cfg.roughness.engine)
+    fit = get_engine(engine or cfg.roughness.engine)
     zr = float(pose[2]) if pose is not None else 0.0
-    fits = _fit_chunked(fit, cloud, cloud.ranges(geometry), zr, cell_min_mode, cfg, progress)
+    fits = fit_chunked(fit, cloud, cloud.ranges(geometry), zr, cell_min_mode, cfg, progress)
     if not np.any(fits.n_points):
         where = (
             f"the {g.window} m window around ({pose[0]:.2f}, {pose[1]:.2f})"
@@ -262,38 +266,56 @@ def compute_roughness(
         )
     filled = np.zeros(geometry.size, bool)
     if g.fill_from_coarse:
-        filled = _fill_from_coarse(cloud, geometry, fits, fit, zr, cell_min_mode, cfg)
-    return _result(geometry, fits, filled, cfg)
+        filled = fill_from_coarse(cloud, geometry, fits, fit, zr, cell_min_mode, cfg)
+    return assemble_result(geometry, fits, filled, cfg)
 
 
-def _fit_chunked(fit, cloud, ranges, zr, cell_min_mode, cfg, progress, chunk_cells: int = 20000) -> CellFits:
-    """Fit in chunks of cells with a progress bar (results do not depend on the chunking)."""
-    from roughsense.app.progress import bar, enabled
-
+def fit_chunked(
+    fit: Engine,
+    cloud: CellCloud,
+    ranges,
+    zr: float,
+    cell_min_mode: bool,
+    cfg: Config,
+    progress: Callable[[int], object] | None = None,
+    chunk_cells: int = 20000,
+) -> CellFits:
+    """Fit the cells of ``ranges`` in chunks of ``chunk_cells``, reporting the points of each
+    chunk to ``progress`` (the results do not depend on the chunking). Without ``progress`` the
+    batched engine fits every cell in one call."""
     rstart, rbeg, rend, kx, ky = ranges
     C = rstart.shape[0] - 1
-    if C <= chunk_cells or not enabled(progress) and fit is fit_batched:
-        return fit(cloud, ranges, np.full(C, zr), cell_min_mode, cfg)
+    if C <= chunk_cells or progress is None and fit is fit_batched:
+        out = fit(cloud, ranges, np.full(C, zr), cell_min_mode, cfg)
+        if progress is not None:
+            progress(int((rend - rbeg).sum()))
+        return out
     parts = []
-    with bar(total=len(cloud), desc="plane fits", unit="pt", show=progress, unit_scale=True) as pb:
-        for a in range(0, C, chunk_cells):
-            b = min(C, a + chunk_cells)
-            r0, r1 = rstart[a], rstart[b]
-            sub = (rstart[a : b + 1] - r0, rbeg[r0:r1], rend[r0:r1], kx[a:b], ky[a:b])
-            parts.append(fit(cloud, sub, np.full(b - a, zr), cell_min_mode, cfg))
-            pb.update(int((rend[r0:r1] - rbeg[r0:r1]).sum()))
-    return CellFits(
-        *(
-            np.concatenate([getattr(p, f) for p in parts])
-            for f in ("rmse", "n_points", "inlier_ratio", "normal", "z", "status")
-        )
-    )
+    for a in range(0, C, chunk_cells):
+        b = min(C, a + chunk_cells)
+        r0, r1 = rstart[a], rstart[b]
+        sub = (rstart[a : b + 1] - r0, rbeg[r0:r1], rend[r0:r1], kx[a:b], ky[a:b])
+        parts.append(fit(cloud, sub, np.full(b - a, zr), cell_min_mode, cfg))
+        if progress is not None:
+            progress(int((rend[r0:r1] - rbeg[r0:r1]).sum()))
+    return CellFits(*(np.concatenate([getattr(p, f) for p in parts]) for f in FIT_FIELDS))
 
 
-def _fill_from_coarse(cloud, geometry, fits, fit, zr, cell_min_mode, cfg) -> np.ndarray:
+def fill_from_coarse(
+    cloud: CellCloud,
+    geometry: GridGeometry,
+    fits: CellFits,
+    fit: Engine,
+    zr: float,
+    cell_min_mode: bool,
+    cfg: Config,
+) -> np.ndarray:
+    """Give the empty and sparse cells of ``fits`` (over ``geometry``) the fit of the
+    ``coarse_factor``-times coarser cell they lie in, where that one has a plane; ``fits`` is
+    updated in place. Returns the flat mask of the filled cells."""
     g = cfg.grid
     f = g.coarse_factor
-    need = (fits.status == K.EMPTY) | (fits.status == K.SPARSE)
+    need = np.isin(fits.status, NO_POINTS)
     filled = np.zeros(geometry.size, bool)
     if not need.any():
         return filled
@@ -316,7 +338,7 @@ def _fill_from_coarse(cloud, geometry, fits, fit, zr, cell_min_mode, cfg) -> np.
         gky[uniq],
     )
     cfits = fit(cloud, ranges, np.full(uniq.size, zr), cell_min_mode, cfg, resolution=g.resolution * f)
-    ok = cfits.status[inv] == K.OK
+    ok = cfits.status[inv] == Status.OK
     idx = np.flatnonzero(need)[ok]
     src = inv[ok]
     fits.rmse[idx] = cfits.rmse[src]
@@ -327,7 +349,10 @@ def _fill_from_coarse(cloud, geometry, fits, fit, zr, cell_min_mode, cfg) -> np.
     return filled
 
 
-def _result(geometry: GridGeometry, fits: CellFits, filled: np.ndarray, cfg: Config) -> RoughnessResult:
+def assemble_result(
+    geometry: GridGeometry, fits: CellFits, filled: np.ndarray, cfg: Config
+) -> RoughnessResult:
+    """The gridded :class:`RoughnessResult` of flat cell fits: V_pc, slope, status counts."""
     shp = geometry.shape
     rmse = fits.rmse.reshape(shp)
     v_pc = np.clip(rmse / cfg.roughness.pc_max, 0.0, 1.0)
@@ -337,11 +362,11 @@ def _result(geometry: GridGeometry, fits: CellFits, filled: np.ndarray, cfg: Con
     stats = {
         "cells": int(st.size),
         "known": int(np.isfinite(fits.rmse).sum()),
-        "ok": int((st == K.OK).sum()),
+        "ok": int((st == Status.OK).sum()),
         "filled": int(filled.sum()),
-        "empty": int((st == K.EMPTY).sum()),
-        "sparse": int((st == K.SPARSE).sum()),
-        "degenerate": int((st == K.DEGENERATE).sum()),
+        "empty": int((st == Status.EMPTY).sum()),
+        "sparse": int((st == Status.SPARSE).sum()),
+        "degenerate": int((st == Status.DEGENERATE).sum()),
     }
     if stats["degenerate"]:
         warnings.warn(

@@ -47,7 +47,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from roughsense.errors import FilterDesignError, ImuDataError
+from roughsense.errors import ArgumentError, FilterDesignError, ImuDataError
 
 GRAVITY = 9.80665  # m/s^2, standard gravity
 
@@ -495,7 +495,7 @@ def propose_imu_max(v_imu_raw, percentile: float = 99.0, speed=None, min_speed: 
         s = np.broadcast_to(np.asarray(speed, dtype=float), v.shape)
         ok &= np.isfinite(s) & (np.abs(s) >= min_speed)
     if not 0 < percentile <= 100:
-        raise ImuDataError(f"percentile = {percentile!r}: expected a number in (0, 100]")
+        raise ArgumentError(f"percentile = {percentile!r}: expected a number in (0, 100]")
     if not ok.any():
         raise ImuDataError(
             "cannot propose imu.imu_max: no sample with a complete window"

@@ -128,18 +128,20 @@ def test_whole_map_independent_of_chunking(chunk):
     pts = flat_terrain(9, size=4.0, n=20_000)
     cloud = CellCloud(pts, 0.25)
     whole = compute_roughness(cloud, CFG)
-    from roughsense.core.roughness import _engine, _fit_chunked
+    from roughsense.core.roughness import fit_chunked, get_engine
 
-    fits = _fit_chunked(
-        _engine("batched"),
+    seen = []
+    fits = fit_chunked(
+        get_engine("batched"),
         cloud,
         cloud.ranges(cloud.geometry),
         0.0,
         True,
         CFG,
-        progress=True,
+        progress=seen.append,
         chunk_cells=chunk,
     )
+    assert sum(seen) == len(pts) and len(seen) == -(-cloud.geometry.size // chunk)
     np.testing.assert_array_equal(fits.rmse.reshape(whole.geometry.shape), whole.rmse)
     np.testing.assert_array_equal(fits.z.reshape(whole.geometry.shape), whole.z)
     assert GridGeometry.from_points(pts, 0.25) == whole.geometry

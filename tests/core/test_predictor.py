@@ -6,9 +6,10 @@ import numpy as np
 import pytest
 
 from roughsense.config import Config
-from roughsense.core import kernels as K
 from roughsense.core.cells import CellCloud
 from roughsense.core.grid import GridGeometry, cell_keys
+from roughsense.core.kernels.cache import count_below
+from roughsense.core.layers import Status
 from roughsense.core.predictor import LocalPredictor
 from roughsense.core.roughness import compute_roughness
 from roughsense.errors import PointCloudError
@@ -114,9 +115,9 @@ def test_explicit_geometry_and_outside_window(cloud):
     a = pred.predict(0.0, 0.0, 0.0, geometry=geo)
     b = compute_roughness(cloud, cfg, pose=(0.0, 0.0, 0.0), geometry=geo)
     assert_same(a, b)
-    assert (a.status[:, :3] == K.EMPTY).all()  # kx < 0: no points
+    assert (a.status[:, :3] == Status.EMPTY).all()  # kx < 0: no points
     far = pred.predict(500.0, 500.0, 0.0)
-    assert (far.status == K.EMPTY).all() and not np.isfinite(far.v_pc).any()
+    assert (far.status == Status.EMPTY).all() and not np.isfinite(far.v_pc).any()
 
 
 def test_nsel_count_by_z_bounds_matches_a_scan():
@@ -130,7 +131,7 @@ def test_nsel_count_by_z_bounds_matches_a_scan():
         lin = (ky - c.geometry.index0[1]) * c.geometry.nx + (kx - c.geometry.index0[0])
         expect = np.bincount(lin[c.points[:, 2] <= lim], minlength=c.geometry.size)
         got = [
-            K._nsel(c.points, c.starts[i], c.starts[i + 1], zlo[i], zhi[i], lim)
+            count_below(c.points, c.starts[i], c.starts[i + 1], zlo[i], zhi[i], lim)
             for i in range(c.geometry.size)
         ]
         np.testing.assert_array_equal(got, expect)

@@ -8,7 +8,8 @@ import pytest
 from roughsense.config import Config
 from roughsense.core.cells import CellCloud
 from roughsense.core.grid import GridGeometry
-from roughsense.core.roughness import STATUS, compute_roughness
+from roughsense.core.layers import Status
+from roughsense.core.roughness import compute_roughness
 from roughsense.errors import PointCloudError
 from tests.conftest import noisy_plane
 
@@ -64,7 +65,7 @@ def test_sparse_cells_unknown_or_flagged_fill():
     in_cell = np.flatnonzero((kx == 2) & (ky == 2))
     pts = np.delete(pts, in_cell[5:], axis=0)
     nofill = compute_roughness(pts, CFG.replace(grid={"fill_from_coarse": False}))
-    assert np.isnan(nofill.rmse[2, 2]) and nofill.status[2, 2] == STATUS["sparse"]
+    assert np.isnan(nofill.rmse[2, 2]) and nofill.status[2, 2] == Status.SPARSE
     assert nofill.n_points[2, 2] == 5
     assert np.isfinite(nofill.rmse).sum() == 63
     fill = compute_roughness(pts, CFG)
@@ -136,7 +137,7 @@ def test_degenerate_collinear_cell_unknown_with_warning():
     line = np.c_[np.linspace(0.01, 0.24, 30), np.linspace(0.01, 0.24, 30), np.zeros(30)]
     with pytest.warns(UserWarning, match="degenerate"):
         r = compute_roughness(np.r_[pts[keep], line], CFG.replace(grid={"fill_from_coarse": False}))
-    assert r.status[0, 0] == STATUS["degenerate"] and np.isnan(r.rmse[0, 0])
+    assert r.status[0, 0] == Status.DEGENERATE and np.isnan(r.rmse[0, 0])
     assert np.isfinite(r.rmse[1:, 1:]).all()
 
 
@@ -169,3 +170,16 @@ def test_no_warning_on_clean_map():
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         compute_roughness(noisy_plane(30, 1.0, 0.01), CFG)
+
+
+def test_engine_registry_is_the_config_choice_and_unknown_names_are_argument_errors():
+    import dataclasses
+
+    from roughsense.config import RoughnessConfig
+    from roughsense.core.roughness import ENGINES, get_engine
+    from roughsense.errors import ArgumentError
+
+    (field,) = [f for f in dataclasses.fields(RoughnessConfig) if f.name == "engine"]
+    assert tuple(field.metadata["choices"]) == tuple(ENGINES)
+    with pytest.raises(ArgumentError, match="unknown roughness engine 'ransac'.*batched, open3d"):
+        get_engine("ransac")

@@ -1,11 +1,10 @@
-"""Compiled (numba) kernels: binning by counting sort, per-cell point selection, batched RANSAC,
-least-squares refit and residual RMSE, content hashes. Pure numerics, no I/O.
+"""Plane fits of the compiled engine: per-cell point selection, batched RANSAC, least-squares refit
+and residual RMSE, one cell (:func:`fit_one`) or all cells, serial or threaded.
 
 Cells are described by *ranges* into a point array sorted by cell: cell ``c`` owns the ranges
 ``rstart[c] .. rstart[c+1]`` of ``(rbeg[r], rend[r])``. A fine cell has one range; a coarse
-(fill) cell has the ranges of its fine children. Every random choice is drawn from a generator
-seeded by ``(seed, kx, ky)`` of the cell, so a cell's result does not depend on which other cells
-are computed with it or in which order.
+(fill) cell has the ranges of its fine children. Every random choice is drawn from the generator
+of :mod:`~roughsense.core.kernels.hashing` seeded by ``(seed, kx, ky)`` of the cell.
 """
 
 from __future__ import annotations
@@ -16,49 +15,12 @@ import numba
 import numpy as np
 from numba import njit, prange
 
+from roughsense.core.kernels.hashing import cell_state, draw3
+from roughsense.core.layers import Status
+
 # the multi-threaded whole-map kernel: prefer OpenMP / the built-in workqueue over a too-old TBB
 # (which only warns); set NUMBA_THREADING_LAYER to choose another
 numba.config.THREADING_LAYER_PRIORITY = ["omp", "workqueue", "tbb"]
-
-OK, EMPTY, SPARSE, DEGENERATE = 0, 1, 2, 3
-
-_C1 = np.uint64(0x9E3779B97F4A7C15)
-_C2 = np.uint64(0xBF58476D1CE4E5B9)
-_C3 = np.uint64(0x94D049BB133111EB)
-_M32 = 0xFFFFFFFF
-
-
-@njit(cache=True)
-def counting_sort(lin, ncell):
-    """Stable counting sort of cell ids ``lin`` in [0, ncell): (order, starts[ncell+1])."""
-    n = lin.shape[0]
-    starts = np.zeros(ncell + 1, np.int64)
-    for i in range(n):
-        starts[lin[i] + 1] += 1
-    for c in range(ncell):
-        starts[c + 1] += starts[c]
-    pos = starts[:-1].copy()
-    order = np.empty(n, np.int64)
-    for i in range(n):
-        c = lin[i]
-        order[pos[c]] = i
-        pos[c] += 1
-    return order, starts
-
-
-@njit(cache=True, inline="always")
-def _mix(z):
-    z = (z ^ (z >> np.uint64(30))) * _C2
-    z = (z ^ (z >> np.uint64(27))) * _C3
-    return z ^ (z >> np.uint64(31))
-
-
-@njit(cache=True, inline="always")
-def _cell_state(seed, kx, ky):
-    s = _mix(np.uint64(seed) * _C1 + np.uint64(17))
-    s = _mix(s ^ (np.uint64(kx & _M32) * _C2))
-    s = _mix(s ^ (np.uint64(ky & _M32) * _C3))
-    return s
 
 
 @njit(cache=True)
@@ -133,29 +95,13 @@ def smallest_eigvec(a00, a01, a02, a11, a12, a22):
     return e_lo, e_mid, e_hi, vx * s, vy * s, vz * s
 
 
-_M21 = np.uint64(0x1FFFFF)
-
-
-@njit(cache=True, inline="always")
-def _draw3(state, un):
-    """Three indices in [0, n) from one 64-bit output of the counter-based generator (21 bits
-    each, multiply-shift range reduction; the bias is below n / 2^21)."""
-    state = state + _C1
-    r = _mix(state)
-    s21 = np.uint64(21)
-    i1 = np.int64(((r & _M21) * un) >> s21)
-    i2 = np.int64((((r >> s21) & _M21) * un) >> s21)
-    i3 = np.int64((((r >> np.uint64(42)) & _M21) * un) >> s21)
-    return state, i1, i2, i3
-
-
 @njit(cache=True)
 def ransac_best(local, n, kx, ky, seed, iters, thr, score_points, sub):
     """Best of ``iters`` 3-point plane hypotheses by inlier count on a fixed subset of at most
     ``score_points`` points (``j * n // score_points``). ``sub``: scratch (3, >= m) (reallocated
     if smaller).
     Returns (nx, ny, nz, d, valid) with the plane n.p = d."""
-    state = _cell_state(seed, kx, ky)
+    state = cell_state(seed, kx, ky)
     m = n if n <= score_points else score_points
     if sub.shape[1] < m:
         sub = np.empty((3, m))
@@ -171,7 +117,7 @@ def ransac_best(local, n, kx, ky, seed, iters, thr, score_points, sub):
     bx, by, bz, bd = 0.0, 0.0, 1.0, 0.0
     un = np.uint64(n)
     for _ in range(iters):
-        state, i1, i2, i3 = _draw3(state, un)
+        state, i1, i2, i3 = draw3(state, un)
         if i1 == i2 or i1 == i3 or i2 == i3:
             continue
         ux = local[i2, 0] - local[i1, 0]
@@ -310,21 +256,21 @@ def fit_one(buf, n, kx, ky, seed, iters, thr, score_points, min_points, refine, 
     normal[c, 2] = np.nan
     zc[c] = np.nan
     if n == 0:
-        status[c] = EMPTY
+        status[c] = Status.EMPTY
         return
     if n < min_points:
-        status[c] = SPARSE
+        status[c] = Status.SPARSE
         return
     mx, my, mz, collinear = center_and_check(buf, n)
     if collinear:
-        status[c] = DEGENERATE
+        status[c] = Status.DEGENERATE
         return
     nx, ny, nz, d, valid = ransac_best(buf, n, kx, ky, seed, iters, thr, score_points, sub)
     if not valid:
-        status[c] = DEGENERATE
+        status[c] = Status.DEGENERATE
         return
     e, ir, nx, ny, nz, px, py, pz = finish_plane(buf, n, nx, ny, nz, d, thr, refine)
-    status[c] = OK
+    status[c] = Status.OK
     rmse[c] = e
     inl[c] = ir
     normal[c, 0] = nx
@@ -488,305 +434,3 @@ def fit_cells_parallel(
             bounds[j + 1],
         )
     return out
-
-
-@njit(cache=True)
-def cell_hashes(ptsu, rstart, rbeg, rend, pts_z, zref, cell_min_mode, cut):
-    """A 64-bit hash of each cell's selected points (bits of x, y, z in order) and their count."""
-    C = rstart.shape[0] - 1
-    out = np.zeros(C, np.uint64)
-    for c in range(C):
-        zmin = np.inf
-        for r in range(rstart[c], rstart[c + 1]):
-            for i in range(rbeg[r], rend[r]):
-                if pts_z[i] < zmin:
-                    zmin = pts_z[i]
-        zmax = (zmin if cell_min_mode else zref[c]) + cut
-        h = np.uint64(1469598103934665603)
-        cnt = np.uint64(0)
-        for r in range(rstart[c], rstart[c + 1]):
-            for i in range(rbeg[r], rend[r]):
-                if pts_z[i] <= zmax:
-                    h = _mix(h ^ ptsu[i, 0]) + _C1
-                    h = _mix(h ^ ptsu[i, 1]) + _C2
-                    h = _mix(h ^ ptsu[i, 2]) + _C3
-                    cnt += np.uint64(1)
-        out[c] = _mix(h ^ cnt)
-    return out
-
-
-# ---------------------------------------------------------------------------------------------
-# Binning and per-cell bookkeeping at ingest
-
-
-@njit(cache=True)
-def key_bounds(pts, res):
-    """(kx_min, ky_min, kx_max, ky_max, all_finite) of ``floor(p / res)`` over the points."""
-    kx0 = ky0 = np.iinfo(np.int64).max
-    kx1 = ky1 = np.iinfo(np.int64).min
-    for i in range(pts.shape[0]):
-        x = pts[i, 0]
-        y = pts[i, 1]
-        if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(pts[i, 2])):
-            return 0, 0, 0, 0, False
-        kx = np.int64(math.floor(x / res))
-        ky = np.int64(math.floor(y / res))
-        kx0 = min(kx0, kx)
-        kx1 = max(kx1, kx)
-        ky0 = min(ky0, ky)
-        ky1 = max(ky1, ky)
-    return kx0, ky0, kx1, ky1, True
-
-
-@njit(cache=True)
-def bin_points(pts, res, kx0, ky0, nx, ny, lin):
-    """Stable counting sort of the points by lattice cell over the rectangle (kx0, ky0, nx, ny).
-    ``lin``: scratch of n integers (int32 if nx * ny fits) for the cell ids. Returns (sorted
-    points, starts[nx*ny + 1]). Same order as ``counting_sort`` of the keys."""
-    n = pts.shape[0]
-    ncell = nx * ny
-    starts = np.zeros(ncell + 1, np.int64)
-    for i in range(n):
-        c = (np.int64(math.floor(pts[i, 1] / res)) - ky0) * nx + (np.int64(math.floor(pts[i, 0] / res)) - kx0)
-        lin[i] = c
-        starts[c + 1] += 1
-    for c in range(ncell):
-        starts[c + 1] += starts[c]
-    pos = starts[:-1].copy()
-    out = np.empty((n, 3))
-    for i in range(n):
-        c = lin[i]
-        j = pos[c]
-        out[j, 0] = pts[i, 0]
-        out[j, 1] = pts[i, 1]
-        out[j, 2] = pts[i, 2]
-        pos[c] = j + 1
-    return out, starts
-
-
-@njit(cache=True)
-def cell_signatures(pts, starts):
-    """Per cell of a sorted cloud: (signature, zmin, zmax). The signature is a 64-bit hash of the
-    cell's points (bits of x, y, z, in order) and their count: equal signatures mean the same
-    points in the same order (up to 2^-64 collisions); 0 for an empty cell."""
-    C = starts.shape[0] - 1
-    sig = np.zeros(C, np.uint64)
-    zlo = np.full(C, np.inf)
-    zhi = np.full(C, -np.inf)
-    u = pts.view(np.uint64)
-    for c in range(C):
-        b = starts[c]
-        e = starts[c + 1]
-        if e == b:
-            continue
-        h = np.uint64(1469598103934665603)
-        lo = np.inf
-        hi = -np.inf
-        for i in range(b, e):
-            h = _mix(h ^ (u[i, 0] * _C1 + u[i, 1] * _C2 + u[i, 2] * _C3))
-            z = pts[i, 2]
-            lo = min(lo, z)
-            hi = max(hi, z)
-        sig[c] = _mix(h ^ np.uint64(e - b)) | np.uint64(1)
-        zlo[c] = lo
-        zhi[c] = hi
-    return sig, zlo, zhi
-
-
-# ---------------------------------------------------------------------------------------------
-# Local window with a per-cell cache (the predictor's hot path)
-
-
-@njit(cache=True, inline="always")
-def _nsel(pts, b, e, zlo, zhi, zlim):
-    """Points of the range [b, e) with z <= zlim (from the cell's z bounds when they decide it)."""
-    if e == b or zlo > zlim:
-        return 0
-    if zhi <= zlim:
-        return e - b
-    k = 0
-    for i in range(b, e):
-        if pts[i, 2] <= zlim:
-            k += 1
-    return k
-
-
-@njit(cache=True)
-def _gather(pts, rb, re, nr, zlim, buf):
-    """The points of ranges rb[:nr]..re[:nr] with z <= zlim, in order, into buf (grown if needed)."""
-    tot = 0
-    for r in range(nr):
-        tot += re[r] - rb[r]
-    if buf.shape[0] < tot:
-        buf = np.empty((tot, 3))
-    m = 0
-    for r in range(nr):
-        for i in range(rb[r], re[r]):
-            if pts[i, 2] <= zlim:
-                buf[m, 0] = pts[i, 0]
-                buf[m, 1] = pts[i, 1]
-                buf[m, 2] = pts[i, 2]
-                m += 1
-    return m, buf
-
-
-@njit(cache=True, inline="always")
-def _copy_row(src, i, dst, j):
-    dst[0][j] = src[0][i]
-    dst[1][j] = src[1][i]
-    dst[2][j] = src[2][i]
-    dst[3][j, 0] = src[3][i, 0]
-    dst[3][j, 1] = src[3][i, 1]
-    dst[3][j, 2] = src[3][i, 2]
-    dst[4][j] = src[4][i]
-    dst[5][j] = src[5][i]
-
-
-@njit(cache=True)
-def window_fits(
-    pts,
-    starts,
-    g0,
-    sig,
-    zlo,
-    zhi,
-    w0,
-    zr,
-    cut,
-    seed,
-    iters,
-    thr,
-    score_points,
-    min_points,
-    refine,
-    res,
-    factor,
-    fill,
-    csig,
-    cnsel,
-    cout,
-    ccsig,
-    ccnsel,
-    ccout,
-    buf,
-    sub,
-):
-    """Fits of the window cells ``w0 = (kx0, ky0, nx, ny)`` of a cloud binned over the rectangle
-    ``g0 = (kx0, ky0, nx, ny)``, with the height cut ``z <= zr + cut``, reusing cached fits.
-
-    The fine cache (``csig``, ``cnsel``, ``cout``: one row per cell of g0) holds the fit of a cell
-    together with the signature of its points and the number that passed the cut; since the points
-    under a height threshold are a nested family, (signature, count) identifies the selection, so a
-    hit is exactly the fit a fresh computation would give. The coarse cache (``cc*``, one row per
-    ``factor x factor`` cell of the coarse rectangle covering g0) does the same for the fill cells.
-    Returns (window fits, filled, hits, misses, buf) (buf grown if a cell needed more room)."""
-    gkx0, gky0, gnx, gny = g0
-    wkx0, wky0, wnx, wny = w0
-    C = wnx * wny
-    out = empty_fits(C)
-    filled = np.zeros(C, np.bool_)
-    zlim = zr + cut
-    hits = 0
-    misses = 0
-    rb = np.empty(factor * factor, np.int64)
-    re = np.empty(factor * factor, np.int64)
-    for wy in range(wny):
-        ky = wky0 + wy
-        row = ky - gky0
-        for wx in range(wnx):
-            kx = wkx0 + wx
-            col = kx - gkx0
-            w = wy * wnx + wx
-            if row < 0 or row >= gny or col < 0 or col >= gnx:
-                out[5][w] = EMPTY
-                continue
-            lin = row * gnx + col
-            b = starts[lin]
-            e = starts[lin + 1]
-            n = _nsel(pts, b, e, zlo[lin], zhi[lin], zlim)
-            if n < min_points:
-                fit_one(buf, n, kx, ky, seed, iters, thr, score_points, min_points, refine, res, sub, out, w)
-                continue
-            if cnsel[lin] == n and csig[lin] == sig[lin]:
-                hits += 1
-            else:
-                misses += 1
-                rb[0] = b
-                re[0] = e
-                m, buf = _gather(pts, rb, re, 1, zlim, buf)
-                fit_one(
-                    buf, m, kx, ky, seed, iters, thr, score_points, min_points, refine, res, sub, cout, lin
-                )
-                csig[lin] = sig[lin]
-                cnsel[lin] = n
-            _copy_row(cout, lin, out, w)
-    if not fill:
-        return out, filled, hits, misses, buf
-    ckx0 = gkx0 // factor
-    cky0 = gky0 // factor
-    cnx = (gkx0 + gnx - 1) // factor - ckx0 + 1
-    cny = (gky0 + gny - 1) // factor - cky0 + 1
-    for w in range(C):
-        if out[5][w] != EMPTY and out[5][w] != SPARSE:
-            continue
-        kx = wkx0 + w % wnx
-        ky = wky0 + w // wnx
-        ckx = kx // factor
-        cky = ky // factor
-        crow = cky - cky0
-        ccol = ckx - ckx0
-        if crow < 0 or crow >= cny or ccol < 0 or ccol >= cnx:
-            continue
-        clin = crow * cnx + ccol
-        # the fine children in row-major order (as CellCloud.ranges(coarse, factor) lists them)
-        n = 0
-        nr = 0
-        h = np.uint64(0x6A09E667F3BCC909)
-        for iy in range(factor):
-            r = cky * factor + iy - gky0
-            for ix in range(factor):
-                c = ckx * factor + ix - gkx0
-                s = np.uint64(0)
-                if 0 <= r < gny and 0 <= c < gnx:
-                    lin = r * gnx + c
-                    s = sig[lin]
-                    if starts[lin + 1] > starts[lin]:
-                        rb[nr] = starts[lin]
-                        re[nr] = starts[lin + 1]
-                        nr += 1
-                        n += _nsel(pts, starts[lin], starts[lin + 1], zlo[lin], zhi[lin], zlim)
-                h = _mix(h ^ s) + _C1
-        if n < min_points:
-            continue
-        if ccnsel[clin] == n and ccsig[clin] == h:
-            hits += 1
-        else:
-            misses += 1
-            m, buf = _gather(pts, rb, re, nr, zlim, buf)
-            fit_one(
-                buf,
-                m,
-                ckx,
-                cky,
-                seed,
-                iters,
-                thr,
-                score_points,
-                min_points,
-                refine,
-                res * factor,
-                sub,
-                ccout,
-                clin,
-            )
-            ccsig[clin] = h
-            ccnsel[clin] = n
-        if ccout[5][clin] == OK:
-            out[0][w] = ccout[0][clin]
-            out[2][w] = ccout[2][clin]
-            out[3][w, 0] = ccout[3][clin, 0]
-            out[3][w, 1] = ccout[3][clin, 1]
-            out[3][w, 2] = ccout[3][clin, 2]
-            out[4][w] = ccout[4][clin]
-            filled[w] = True
-    return out, filled, hits, misses, buf
