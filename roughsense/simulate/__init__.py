@@ -9,26 +9,27 @@ Seeded and deterministic (the same seed gives bit-identical outputs)::
 Modules: :mod:`.terrain` (heightfields, hidden response gain, ground truth, path),
 :mod:`.lidar` (MID-360-like raycast LiDAR, drifting localisation, voxel map),
 :mod:`.rover` (Leo Rover-like body, IMU, stationary recording), :mod:`.run` (a whole run, writing).
+The names below are imported on first use.
 """
 
-from roughsense.simulate.lidar import LidarParams, LidarScanner, VoxelMap
-from roughsense.simulate.rover import RoverParams, simulate_stationary
-from roughsense.simulate.run import SimRun, load_truth, simulate_run, write_run, write_truth
-from roughsense.simulate.terrain import TERRAINS, CellTruth, Terrain, make_terrain
+from roughsense.lazy import attach
 
-__all__ = [
-    "TERRAINS",
-    "CellTruth",
-    "Terrain",
-    "make_terrain",
-    "LidarParams",
-    "LidarScanner",
-    "VoxelMap",
-    "RoverParams",
-    "simulate_stationary",
-    "SimRun",
-    "simulate_run",
-    "write_run",
-    "write_truth",
-    "load_truth",
-]
+__getattr__, __dir__, __all__ = attach(
+    __name__,
+    {
+        "TERRAINS": "roughsense.simulate.terrain",
+        "CellTruth": "roughsense.simulate.terrain",
+        "Terrain": "roughsense.simulate.terrain",
+        "make_terrain": "roughsense.simulate.terrain",
+        "LidarParams": "roughsense.simulate.lidar",
+        "LidarScanner": "roughsense.simulate.lidar",
+        "VoxelMap": "roughsense.simulate.lidar",
+        "RoverParams": "roughsense.simulate.rover",
+        "simulate_stationary": "roughsense.simulate.rover",
+        "SimRun": "roughsense.simulate.run",
+        "simulate_run": "roughsense.simulate.run",
+        "write_run": "roughsense.simulate.run",
+        "write_truth": "roughsense.simulate.run",
+        "load_truth": "roughsense.simulate.run",
+    },
+)

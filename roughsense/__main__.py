@@ -1,0 +1,7 @@
+"""``python -m roughsense``: the command line (same as the ``roughsense`` script)."""
+
+import sys
+
+from roughsense.cli import main
+
+sys.exit(main())
