@@ -12,9 +12,11 @@ from pathlib import Path
 from roughsense.app.demo import demo_config
 from roughsense.app.evaluate import evaluate_run
 from roughsense.app.pipeline import run_bag
+from roughsense.io.costmap_source import load_costmap_source
 from roughsense.io.export import write_nav2
 from roughsense.simulate.run import simulate_run, write_run
-from roughsense.viz.scene3d import Scene, load_costmap_source, render_png
+from roughsense.viz.offscreen import render_png
+from roughsense.viz.scene import Scene
 
 
 def main(argv=None) -> int:

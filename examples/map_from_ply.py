@@ -14,7 +14,10 @@ import numpy as np
 from roughsense.app.mapping import map_cloud
 from roughsense.config import Config
 from roughsense.io.clouds import write_cloud
+from roughsense.io.costmap_file import save_costmap
+from roughsense.io.costmap_ply import write_costmap_ply
 from roughsense.simulate.terrain import make_terrain
+from roughsense.viz.maps import plot_costmap
 
 
 def synthetic_ply(path: Path, seed: int = 0, n_points: int = 150_000) -> Path:
@@ -44,9 +47,9 @@ def main(argv=None) -> int:
     print("layers:", ", ".join(cm.names))
     print(cm.to_dataframe(known_only="v_pc")[["x", "y", "v_pc", "v_pc_raw", "n_points", "slope_deg"]].head())
     for p in (
-        cm.save(out / "costmap.npz"),
-        cm.save_png(out / "v_pc.png", "v_pc"),
-        cm.save_ply(out / "v_pc.ply"),
+        save_costmap(cm, out / "costmap.npz"),
+        plot_costmap(cm, "v_pc", path=out / "v_pc.png"),
+        write_costmap_ply(cm, out / "v_pc.ply"),
     ):
         print("wrote", p)
     return 0

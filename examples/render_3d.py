@@ -11,8 +11,9 @@ import argparse
 import sys
 from pathlib import Path
 
-from roughsense.core.costmap import CostMap
-from roughsense.viz.scene3d import Scene, render_png
+from roughsense import load_costmap
+from roughsense.viz.offscreen import render_png
+from roughsense.viz.scene import Scene
 
 
 def main(argv=None) -> int:
@@ -25,7 +26,7 @@ def main(argv=None) -> int:
     out = Path(a.out)
     cloud = a.cloud
     if a.costmap:
-        cm = CostMap.load(a.costmap)
+        cm = load_costmap(a.costmap)
     else:
         sys.path.insert(0, str(Path(__file__).resolve().parent))
         from map_from_ply import synthetic_ply

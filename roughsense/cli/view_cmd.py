@@ -45,7 +45,10 @@ def add_arguments(p):
 
 
 def run(args) -> int:
-    from roughsense.viz.scene3d import Scene, load_costmap_source, render_png, show_window
+    from roughsense.io.costmap_source import load_costmap_source
+    from roughsense.viz.offscreen import render_png
+    from roughsense.viz.scene import Scene
+    from roughsense.viz.window import show_window
 
     src = load_costmap_source(args.source)
     scene = Scene.from_source(src, layer=args.layer, cloud=args.cloud)

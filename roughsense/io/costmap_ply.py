@@ -7,6 +7,8 @@ from pathlib import Path
 
 import numpy as np
 
+from roughsense.core.layers import SCORE_LAYERS
+from roughsense.core.mesh import cell_quads, quad_triangles
 from roughsense.errors import CostMapError
 from roughsense.io.atomic import atomic_path
 
@@ -38,23 +40,12 @@ def costmap_mesh(costmap, layer: str = "v_pc", include_unknown: bool = True, vmi
     if not keep.any():
         raise CostMapError(f"cost map has no cell with a height and a '{layer}' value to draw")
     xc, yc = g.centers()
-    h = g.resolution / 2.0
-    cx, cy, cz, val = xc[keep], yc[keep], z[keep], a[keep]
-    corners = np.array([[-h, -h], [h, -h], [h, h], [-h, h]])
-    verts = np.empty((cx.size, 4, 3))
-    verts[:, :, 0] = cx[:, None] + corners[None, :, 0]
-    verts[:, :, 1] = cy[:, None] + corners[None, :, 1]
-    verts[:, :, 2] = cz[:, None]
-    base = np.arange(cx.size)[:, None] * 4
-    tris = np.concatenate([base + [0, 1, 2], base + [0, 2, 3]], axis=1).reshape(-1, 3)
+    val = a[keep]
+    verts, tris = quad_triangles(cell_quads(xc[keep], yc[keep], z[keep], g.resolution / 2.0))
     if vmin is None:
-        vmin, vmax = (
-            (0.0, 1.0) if layer in ("v_pc", "v_imu", "v_corrected") else (np.nanmin(val), np.nanmax(val))
-        )
+        vmin, vmax = (0.0, 1.0) if layer in SCORE_LAYERS else (np.nanmin(val), np.nanmax(val))
     cols = np.repeat(layer_colors(val, vmin, vmax), 4, axis=0)
-    mesh = o3d.geometry.TriangleMesh(
-        o3d.utility.Vector3dVector(verts.reshape(-1, 3)), o3d.utility.Vector3iVector(tris.astype(np.int32))
-    )
+    mesh = o3d.geometry.TriangleMesh(o3d.utility.Vector3dVector(verts), o3d.utility.Vector3iVector(tris))
     mesh.vertex_colors = o3d.utility.Vector3dVector(cols)
     mesh.compute_vertex_normals()
     return mesh

@@ -1,7 +1,7 @@
 """Jupyter helpers: cost maps and runs display inline, 2D and 3D, without a desktop.
 
     >>> from roughsense.viz.notebook import show_3d, show_map, open_run
-    >>> costmap                                   # a CostMap displays as its 2D figure (_repr_png_)
+    >>> costmap                                   # a CostMap displays as its 2D figure (viz.display)
     >>> show_map(costmap, "v_pc", path_xy=traj)   # a matplotlib Figure of one layer
     >>> show_3d(costmap, "v_corrected")           # the offscreen Open3D render, as an inline image
     >>> run = open_run("runs/demo")               # RunView: .costmap .cells .updates .trajectory ...
@@ -22,14 +22,13 @@ from pathlib import Path
 import numpy as np
 
 from roughsense.core.costmap import CostMap
-from roughsense.viz.scene3d import (
-    STATUS_VIEW,
-    Scene,
-    cell_colors,
-    load_costmap_source,
-    png_bytes,
-    render_composite,
-)
+from roughsense.core.layers import SCORE_LAYERS
+from roughsense.io import runfolder
+from roughsense.io.costmap_source import load_costmap_source
+from roughsense.viz.figures import figure_png, pyplot
+from roughsense.viz.maps import draw_layer, plot_costmap
+from roughsense.viz.offscreen import png_bytes, render_composite
+from roughsense.viz.scene import Scene
 
 
 def _scene(obj, layer=None, cloud=None, trajectory=None, **kw) -> Scene:
@@ -87,8 +86,6 @@ def show_3d(
 
 def show_map(costmap: CostMap, layer: str | None = None, path_xy=None, **kw):
     """The 2D figure of one layer (a matplotlib Figure; Jupyter shows it inline)."""
-    from roughsense.viz.figures import plot_costmap
-
     return plot_costmap(costmap, layer or costmap.default_layer(), path_xy=path_xy, **kw)
 
 
@@ -166,19 +163,19 @@ class RunView:
 
     @cached_property
     def updates(self):
-        return self._csv("updates.csv")
+        return self._csv(runfolder.UPDATES)
 
     @cached_property
     def predictions(self):
-        return self._csv("predictions.csv")
+        return self._csv(runfolder.PREDICTIONS)
 
     @cached_property
     def trajectory(self):
-        return self._csv("trajectory.csv")
+        return self._csv(runfolder.TRAJECTORY)
 
     @cached_property
     def timing(self):
-        return self._csv("timing.csv")
+        return self._csv(runfolder.TIMING)
 
     @property
     def cells(self):
@@ -190,27 +187,15 @@ class RunView:
 
     @property
     def trajectory_xyz(self) -> np.ndarray | None:
-        tr = self.trajectory
-        if tr is None or not {"x", "y"} <= set(tr.columns):
-            return None
-        z = tr["z"].to_numpy(float) if "z" in tr.columns else np.full(len(tr), np.nan)
-        return np.column_stack([tr["x"].to_numpy(float), tr["y"].to_numpy(float), z])
+        return None if self.trajectory is None else runfolder.trajectory_xyz(self.trajectory)
 
     def show_3d(self, layer: str | None = None, **kw):
         return show_3d(self, layer, **kw)
 
     def figure(self):
         """V_pc | V_imu | V_corrected side by side with the driven path."""
-        import matplotlib
-
-        matplotlib.use("Agg", force=False)
-        import matplotlib.pyplot as plt
-
-        from roughsense.viz.figures import draw_layer
-
-        names = [n for n in ("v_pc", "v_imu", "v_corrected") if n in self.costmap] or [
-            self.costmap.default_layer()
-        ]
+        plt = pyplot()
+        names = [n for n in SCORE_LAYERS if n in self.costmap] or [self.costmap.default_layer()]
         xy = self.trajectory_xyz
         fig, axes = plt.subplots(1, len(names), figsize=(5.2 * len(names), 4.6), squeeze=False)
         lo, hi = Scene(self.costmap, names[0], trajectory=xy).bounds()  # the part with data
@@ -224,15 +209,7 @@ class RunView:
         return fig
 
     def _repr_png_(self):
-        import io
-
-        import matplotlib.pyplot as plt
-
-        fig = self.figure()
-        buf = io.BytesIO()
-        fig.savefig(buf, format="png", dpi=80, bbox_inches="tight")
-        plt.close(fig)
-        return buf.getvalue()
+        return figure_png(self.figure(), dpi=80)
 
 
 def open_run(folder: str | os.PathLike) -> RunView:
@@ -248,6 +225,4 @@ __all__ = [
     "plotly_3d",
     "RunView",
     "open_run",
-    "cell_colors",
-    "STATUS_VIEW",
 ]

@@ -1,36 +1,22 @@
 """Matplotlib figures of the IMU half: score time series and resonance spectra.
 
-Figures are built on :class:`matplotlib.figure.Figure` with the Agg canvas (no pyplot state, no
-display needed) and returned; with ``path`` they are also saved atomically.
+Figures follow :mod:`roughsense.viz.figures`: returned without ``path``, else saved (atomically)
+and closed, and the path returned.
 """
 
 from __future__ import annotations
 
 import os
-from pathlib import Path
 
 import numpy as np
 
-from roughsense.io.atomic import atomic_path
+from roughsense.viz.figures import pyplot, save_figure
 
 MAX_POINTS = 20000  # longer series are drawn as a per-bucket min/max envelope
 
 
 def _figure(w: float, h: float):
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(w, h), dpi=110, layout="constrained")
-    FigureCanvasAgg(fig)
-    return fig
-
-
-def save_figure(fig, path: str | os.PathLike) -> Path:
-    """Save ``fig`` atomically (format from the extension)."""
-    p = Path(path)
-    with atomic_path(p) as tmp:
-        fig.savefig(tmp, format=p.suffix.lstrip(".") or "png")
-    return p
+    return pyplot().figure(figsize=(w, h), dpi=110, layout="constrained")
 
 
 def _envelope(t: np.ndarray, y: np.ndarray, max_points: int = MAX_POINTS):
@@ -95,9 +81,7 @@ def plot_imu_scores(scores, imu_cfg=None, title: str = "", path: str | os.PathLi
         )
         title = f"{title}\n{sub}" if title else sub
     fig.suptitle(title, fontsize=10)
-    if path is not None:
-        save_figure(fig, path)
-    return fig
+    return fig if path is None else save_figure(fig, path)
 
 
 def plot_spectra(result, title: str = "", path: str | os.PathLike | None = None):
@@ -139,9 +123,7 @@ def plot_spectra(result, title: str = "", path: str | os.PathLike | None = None)
         f"({n_only} only while moving: terrain), shared: {len(result.shared)}"
     )
     fig.suptitle(f"{title}\n{sub}" if title else sub, fontsize=10)
-    if path is not None:
-        save_figure(fig, path)
-    return fig
+    return fig if path is None else save_figure(fig, path)
 
 
-__all__ = ["plot_imu_scores", "plot_spectra", "save_figure"]
+__all__ = ["plot_imu_scores", "plot_spectra"]
