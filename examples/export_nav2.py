@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from roughsense.core.costmap import CostMap
+from roughsense import load_costmap
 from roughsense.io import export
 
 
@@ -25,7 +25,7 @@ def main(argv=None) -> int:
     a = ap.parse_args(argv)
     out = Path(a.out)
     if a.costmap:
-        cm = CostMap.load(a.costmap)
+        cm = load_costmap(a.costmap)
     else:
         sys.path.insert(0, str(Path(__file__).resolve().parent))
         from map_from_ply import synthetic_ply

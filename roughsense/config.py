@@ -22,7 +22,6 @@ from typing import Any
 import yaml
 
 from roughsense.errors import ConfigError
-from roughsense.io.atomic import atomic_write_text
 
 Check = Callable[[Any], "str | None"]
 
@@ -509,11 +508,6 @@ def describe(cfg: Config | None = None) -> str:
     return "\n".join(lines)
 
 
-def save_config(cfg: Config, path: str | os.PathLike) -> Path:
-    """Write the resolved config (commented YAML) atomically."""
-    return atomic_write_text(path, describe(cfg))
-
-
 def field_docs() -> dict[str, tuple[str, str]]:
     """``{"grid.resolution": ("m", "edge length ..."), ...}`` for help texts."""
     out = {}
@@ -536,7 +530,5 @@ __all__ = [
     "from_dict",
     "to_dict",
     "describe",
-    "save_config",
-    "atomic_write_text",
     "field_docs",
 ]

@@ -3,8 +3,9 @@ import dataclasses
 import pytest
 import yaml
 
-from roughsense.config import Config, describe, load_config, save_config
+from roughsense.config import Config, describe, load_config
 from roughsense.errors import ConfigError
+from roughsense.io.config_file import save_config
 
 from .conftest import REPO
 

@@ -26,9 +26,9 @@ def run_example(name: str, out: Path, *args: str) -> str:
 
 def test_map_from_ply(tmp_path):
     out = run_example("map_from_ply", tmp_path)
-    from roughsense.core.costmap import CostMap
+    from roughsense.io.costmap_file import load_costmap
 
-    cm = CostMap.load(tmp_path / "costmap.npz")
+    cm = load_costmap(tmp_path / "costmap.npz")
     v = cm["v_pc"]
     assert np.isfinite(v).mean() > 0.95 and 0.0 <= np.nanmin(v) and np.nanmax(v) <= 1.0
     # 3 mm sensor noise on rocks and craters: the smooth cells sit near 3 mm / pc_max (0.05 m)

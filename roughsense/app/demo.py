@@ -21,8 +21,9 @@ import numpy as np
 import pandas as pd
 
 from roughsense.config import Config, load_config
-from roughsense.core.costmap import _jsonable
+from roughsense.io import runfolder as rf
 from roughsense.io.atomic import atomic_write_text
+from roughsense.io.costmap_file import to_jsonable
 
 #: The paper's overall mean errors (point cloud only -> corrected) and improvement, for reference.
 PAPER = {"lunalab": (0.091, 0.049, 46), "lakeshore": (0.169, 0.045, 73), "mine": (0.109, 0.082, 25)}
@@ -93,12 +94,12 @@ def run_one(
     t0 = time.perf_counter()
     log(f"[{terrain} {speed:g} m/s] simulating the run (terrain, MID-360-like LiDAR, Leo-Rover-like IMU) ...")
     sim = simulate_run(terrain, speed=speed, seed=seed, progress=progress)
-    paths = write_run(sim, d / "sim", fmt=fmt, stationary_seconds=20.0)
+    paths = write_run(sim, d / rf.DEMO_SIM, fmt=fmt, stationary_seconds=20.0)
     t_sim = time.perf_counter() - t0
     # the rover's own vibration lines: stationary (wheels in the air) vs moving
     st = simulate_stationary(20.0, speed, seed, sim.rover, t0=sim.meta.get("t0", 0.0))
     res_spec = find_resonances(st.acc, sim.imu.acc, cfg.imu)
-    plot_spectra(res_spec, title=f"{terrain} {speed:g} m/s: stationary vs moving", path=d / "spectrum.png")
+    plot_spectra(res_spec, title=f"{terrain} {speed:g} m/s: stationary vs moving", path=d / rf.SPECTRUM_PNG)
     bands = res_spec.bands
     run_cfg = cfg.replace(imu={"notch_bands": bands}) if bands else cfg
     log(
@@ -111,10 +112,10 @@ def run_one(
     )
     t1 = time.perf_counter()
     log(f"[{terrain} {speed:g} m/s] replaying {paths['bag']} through the online estimator ...")
-    res = run_bag(paths["bag"], run_cfg, outdir=d / "run", progress=progress)
+    res = run_bag(paths["bag"], run_cfg, outdir=d / rf.DEMO_RUN, progress=progress)
     t_run = time.perf_counter() - t1
-    ev = evaluate_run(d / "run", label=f"{terrain} {speed:g} m/s")
-    ev.write(d / "run")
+    ev = evaluate_run(d / rf.DEMO_RUN, label=f"{terrain} {speed:g} m/s")
+    ev.write(d / rf.DEMO_RUN)
     agree = truth_agreement(res.costmap, sim.truth, max_distance=cfg.grid.window / 2, path_xy=sim.driven_path)
     if agree["n_cells"] >= 3:
         plot_truth_agreement(
@@ -122,7 +123,7 @@ def run_one(
             agree["true"],
             agree["spearman"],
             title=f"{terrain} {speed:g} m/s",
-            path=d / "vpc_vs_true_roughness.png",
+            path=d / rf.VPC_VS_TRUTH_PNG,
         )
     o = ev.overall
     tim = ev.timing.set_index("block")["mean_us"]
@@ -184,15 +185,15 @@ def run_demo(
         for speed in speeds:
             d = out / f"{terrain}_{speed:g}ms"
             rows.append(run_one(d, terrain, float(speed), seed, cfg, fmt, progress, log))
-            curves[f"{terrain} {speed:g} m/s"] = evaluate_run(d / "run").by_distance
+            curves[f"{terrain} {speed:g} m/s"] = evaluate_run(d / rf.DEMO_RUN).by_distance
     table = pd.DataFrame(rows)
     res = DemoResult(out, table)
-    res.written.append(atomic_write_text(out / "summary.csv", table.to_csv(index=False)))
-    res.written.append(atomic_write_text(out / "summary.md", summary_markdown(table)))
+    res.written.append(atomic_write_text(out / rf.DEMO_SUMMARY_CSV, table.to_csv(index=False)))
+    res.written.append(atomic_write_text(out / rf.DEMO_SUMMARY_MD, summary_markdown(table)))
     res.written.append(
-        atomic_write_text(out / "summary.json", json.dumps(_jsonable(rows), indent=2, default=str))
+        atomic_write_text(out / rf.DEMO_SUMMARY_JSON, json.dumps(to_jsonable(rows), indent=2, default=str))
     )
-    res.written.append(plot_error_vs_distance(curves, path=out / "error_vs_distance.png"))
+    res.written.append(plot_error_vs_distance(curves, path=out / rf.ERROR_VS_DISTANCE_PNG))
     return res
 
 

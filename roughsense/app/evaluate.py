@@ -29,6 +29,7 @@ import numpy as np
 import pandas as pd
 
 from roughsense.errors import InputFileError
+from roughsense.io import runfolder as rf
 
 BANDS = ("short", "medium", "long")
 
@@ -240,8 +241,8 @@ class Evaluation:
         }
 
     def write(self, outdir: str | os.PathLike, prefix: str = "eval") -> list[Path]:
-        from roughsense.core.costmap import _jsonable
         from roughsense.io.atomic import atomic_write_text
+        from roughsense.io.costmap_file import to_jsonable
 
         out = Path(outdir)
         out.mkdir(parents=True, exist_ok=True)
@@ -252,15 +253,15 @@ class Evaluation:
             ("bands", self.bands),
             ("timing", self.timing),
         ):
-            p = out / f"{prefix}_{name}.csv"
+            p = out / rf.eval_file(f"{name}.csv", prefix)
             atomic_write_text(p, df.to_csv(index=False))
             w.append(p)
-        p = out / f"{prefix}_summary.json"
-        atomic_write_text(p, json.dumps(_jsonable(self.to_dict()), indent=2, default=str))
+        p = out / rf.eval_file("summary.json", prefix)
+        atomic_write_text(p, json.dumps(to_jsonable(self.to_dict()), indent=2, default=str))
         w.append(p)
         if len(self.pairs):
-            w.append(self.plot_error_vs_distance(out / f"{prefix}_error_vs_distance.png"))
-            w.append(self.plot_bands(out / f"{prefix}_bands.png"))
+            w.append(self.plot_error_vs_distance(out / rf.eval_file("error_vs_distance.png", prefix)))
+            w.append(self.plot_bands(out / rf.eval_file("bands.png", prefix)))
         return w
 
 
@@ -291,7 +292,7 @@ def read_run(outdir: str | os.PathLike) -> tuple[pd.DataFrame, pd.DataFrame, flo
         raise InputFileError(
             f"run folder {d} does not exist (expected the output folder of `roughsense run`)"
         )
-    need = {"updates": d / "updates.csv", "predictions": d / "predictions.csv", "config": d / "config.yaml"}
+    need = {"updates": d / rf.UPDATES, "predictions": d / rf.PREDICTIONS, "config": d / rf.CONFIG}
     missing = [str(p.name) for p in need.values() if not p.is_file()]
     if missing:
         raise InputFileError(
@@ -305,8 +306,8 @@ def read_run(outdir: str | os.PathLike) -> tuple[pd.DataFrame, pd.DataFrame, flo
     except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as e:
         raise InputFileError(f"{d}: the update or prediction log is not a readable CSV: {e}") from None
     for name, df, cols in (
-        ("updates.csv", upd, ("index", "kx", "ky", "left_kx", "left_ky", "v_imu")),
-        ("predictions.csv", pred, ("update", "kx", "ky", "v_pc", "v_corrected")),
+        (rf.UPDATES, upd, ("index", "kx", "ky", "left_kx", "left_ky", "v_imu")),
+        (rf.PREDICTIONS, pred, ("update", "kx", "ky", "v_pc", "v_corrected")),
     ):
         lack = [c for c in cols if c not in df.columns]
         if lack:

@@ -5,7 +5,7 @@ progress, and write every output.
     >>> result = run_bag("run_0.3ms.mcap", cfg, outdir="out/")   # or run_records(records, cfg)
     >>> result.costmap["v_corrected"], result.updates, result.timing
 
-Outputs of :meth:`RunResult.write` (each written atomically, so a failure later never destroys
+Outputs of :meth:`RunResult.write` (names: :mod:`roughsense.io.runfolder`; each written atomically, so a failure later never destroys
 an earlier file): ``costmap.npz`` (all layers), ``maps.png`` (V_pc | V_imu observed | V_corrected
 with the driven path), ``rls.png`` (alpha, beta and the observations over time),
 ``costmap_v_corrected.ply``, ``cells.csv`` (known cells), ``updates.csv`` (one row per update),
@@ -26,11 +26,14 @@ from pathlib import Path
 
 import numpy as np
 
-from roughsense.config import Config, save_config
-from roughsense.core.costmap import CostMap, _jsonable
+from roughsense.config import Config
+from roughsense.core.costmap import CostMap
 from roughsense.core.estimator import Estimator
 from roughsense.errors import RunError
+from roughsense.io import runfolder as rf
 from roughsense.io.atomic import atomic_write_text
+from roughsense.io.config_file import save_config
+from roughsense.io.costmap_file import save_costmap, to_jsonable
 
 
 @dataclass
@@ -76,7 +79,7 @@ class RunResult:
         obs = int(np.nansum(cm["observed"])) if cm.geometry.size else 0
         known = int(np.isfinite(cm["v_pc"]).sum()) if cm.geometry.size else 0
         tim = self.timing
-        return _jsonable(
+        return to_jsonable(
             {
                 "source": self.source,
                 "partial": self.partial,
@@ -99,11 +102,11 @@ class RunResult:
         out = Path(outdir)
         out.mkdir(parents=True, exist_ok=True)
         w: list[Path] = []
-        w.append(save_config(self.cfg, out / "config.yaml"))
-        w.append(_csv(self.updates, out / "updates.csv"))
-        w.append(_csv(self.predictions, out / "predictions.csv"))
-        w.append(_csv(self.trajectory, out / "trajectory.csv"))
-        w.append(_csv(self.timing, out / "timing.csv"))
+        w.append(save_config(self.cfg, out / rf.CONFIG))
+        w.append(_csv(self.updates, out / rf.UPDATES))
+        w.append(_csv(self.predictions, out / rf.PREDICTIONS))
+        w.append(_csv(self.trajectory, out / rf.TRAJECTORY))
+        w.append(_csv(self.timing, out / rf.TIMING))
         cm = self.costmap
         if cm.geometry.size:
             cm.meta.update(
@@ -114,20 +117,20 @@ class RunResult:
                     "beta": self.estimator.rls.beta,
                 }
             )
-            w.append(cm.save(out / "costmap.npz"))
-            w.append(_csv(self.cells, out / "cells.csv"))
+            w.append(save_costmap(cm, out / rf.COSTMAP))
+            w.append(_csv(self.cells, out / rf.CELLS))
             if plots:
                 from roughsense.viz.figures import plot_rls, plot_run_maps
 
                 traj = self.trajectory[["x", "y"]].to_numpy()
-                w.append(plot_run_maps(cm, traj, out / "maps.png", partial=self.partial))
+                w.append(plot_run_maps(cm, traj, out / rf.MAPS_PNG, partial=self.partial))
                 if len(self.estimator.updates):
-                    w.append(plot_rls(self.updates, out / "rls.png"))
+                    w.append(plot_rls(self.updates, out / rf.RLS_PNG))
                 try:
-                    w.append(cm.save_ply(out / "costmap_v_corrected.ply", "v_corrected"))
+                    w.append(cm.save_ply(out / rf.COSTMAP_PLY, "v_corrected"))
                 except Exception as e:  # noqa: BLE001 - a map with no heights yet: keep the others
-                    self.problems.append(f"costmap_v_corrected.ply not written: {e}")
-        w.append(atomic_write_text(out / "summary.json", json.dumps(self.summary(), indent=2)))
+                    self.problems.append(f"{rf.COSTMAP_PLY} not written: {e}")
+        w.append(atomic_write_text(out / rf.SUMMARY, json.dumps(self.summary(), indent=2)))
         self.written = w
         return w
 

@@ -24,13 +24,14 @@ def add_arguments(p):
 
 def run(args) -> int:
     from roughsense.app.calibrate import propose_maxima
-    from roughsense.core.costmap import CostMap
+    from roughsense.io import runfolder as rf
     from roughsense.io.atomic import atomic_write_text
+    from roughsense.io.costmap_file import load_costmap
 
     src = Path(args.source)
-    path = src / "costmap.npz" if src.is_dir() else src
-    cal = propose_maxima(CostMap.load(path), args.percentile, args.region)
-    out = Path(args.output) if args.output else (src if src.is_dir() else src.parent) / "calibration.yaml"
+    path = src / rf.COSTMAP if src.is_dir() else src
+    cal = propose_maxima(load_costmap(path), args.percentile, args.region)
+    out = Path(args.output) if args.output else (src if src.is_dir() else src.parent) / rf.CALIBRATION
     atomic_write_text(out, cal.to_yaml())
     if cal.pc_max:
         print(f"roughness.pc_max = {cal.pc_max:.4g} m   (from {cal.n_pc} cells)")

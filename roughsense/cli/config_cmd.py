@@ -11,7 +11,8 @@ def add_arguments(p):
 
 
 def run(args) -> int:
-    from roughsense.config import describe, load_config, save_config
+    from roughsense.config import describe, load_config
+    from roughsense.io.config_file import save_config
 
     cfg = load_config(args.config)
     if args.output:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from roughsense.cli import RegistryChoices
+
 HELP = "export a cost map: Nav2 map files, OccupancyGrid / GridMap bags, CSV / Parquet tables, .npz"
 DESCRIPTION = (
     "Write a cost map (.npz, or a run folder holding costmap.npz) as Nav2 map_server files (YAML + PGM, "
@@ -11,14 +13,19 @@ DESCRIPTION = (
     "over their min..max (written beside the data)."
 )
 
-FORMAT_CHOICES = ("nav2", "gridmap-bag", "occupancy-bag", "csv", "parquet", "npz")
+
+class _Names(RegistryChoices):
+    """The registry's names, joined when the help is shown (not validated by argparse: an unknown
+    format is an ArgumentError of :func:`roughsense.io.export.export_format`, one line)."""
+
+    def __str__(self) -> str:
+        return ", ".join(self.names)
 
 
 def add_arguments(p):
     p.add_argument("costmap", metavar="COSTMAP", help="cost map .npz, or a run folder with costmap.npz")
-    p.add_argument(
-        "--format", "-f", required=True, metavar="FORMAT", help=f"output format: {', '.join(FORMAT_CHOICES)}"
-    )
+    fmt = p.add_argument("--format", "-f", required=True, metavar="FORMAT", help="output format: %(formats)s")
+    fmt.formats = _Names("roughsense.io.export", "FORMATS")
     p.add_argument(
         "--layer",
         metavar="NAME",
@@ -54,25 +61,21 @@ def add_arguments(p):
     )
 
 
-def run(args) -> int:
-    from roughsense.errors import CostMapError
-    from roughsense.io.export import FORMATS, export
-    from roughsense.viz.scene3d import load_costmap_source
+#: the options of a format (ExportFormat.options) this command sets, by option name
+CLI_OPTIONS = ("mode", "occupied_thresh", "free_thresh", "storage")
 
-    if args.format not in FORMATS:
-        raise CostMapError(
-            f"unknown export format '{args.format}' (expected one of {', '.join(FORMAT_CHOICES)})"
-        )
-    if args.storage not in ("sqlite3", "mcap"):
-        raise CostMapError(f"unknown bag storage '{args.storage}' (expected sqlite3 or mcap)")
+
+def run(args) -> int:
+    from roughsense.io.costmap_source import load_costmap_source
+    from roughsense.io.export import export, export_format
+    from roughsense.io.export.rosgrids import bag_format_of
+
+    fmt = export_format(args.format)
+    bag_format_of(args.storage)  # a bad --storage is an error whatever the format
     src = load_costmap_source(args.costmap)
     cm = src.costmap
-    kw = {}
-    if args.format == "nav2":
-        kw = {"mode": args.mode, "occupied_thresh": args.occupied_thresh, "free_thresh": args.free_thresh}
-    elif args.format in ("gridmap-bag", "occupancy-bag"):
-        kw = {"storage": args.storage}
-    written = export(cm, args.format, args.output, layer=args.layer, **kw)
+    kw = {k: getattr(args, k) for k in CLI_OPTIONS if k in fmt.options}
+    written = export(cm, fmt.name, args.output, layer=args.layer, **kw)
     g = cm.geometry
     print(f"{src.costmap_path}: {g.nx} x {g.ny} cells of {g.resolution} m, layers {', '.join(cm.names)}")
     for w in written:

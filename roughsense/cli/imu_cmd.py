@@ -31,10 +31,12 @@ def run(args) -> int:
     import numpy as np
     import pandas as pd
 
-    from roughsense.config import load_config, save_config
+    from roughsense.config import load_config
     from roughsense.core.vibration import ImuScores, observe_cell, propose_imu_max, score_imu
     from roughsense.errors import ImuDataError
+    from roughsense.io import runfolder as rf
     from roughsense.io.atomic import atomic_path, atomic_write_text
+    from roughsense.io.config_file import save_config
     from roughsense.io.imu_csv import load_imu_run
     from roughsense.viz.plots_imu import plot_imu_scores
 
@@ -51,14 +53,14 @@ def run(args) -> int:
 
     out = Path(args.output)
     stem = Path(args.imu).stem
-    csv_path = out / f"{stem}_v_imu.csv"
+    csv_path = out / rf.layer_file(stem, "v_imu", ".csv")
     with atomic_path(csv_path) as tmp:
         pd.DataFrame(scores.as_dict(), columns=list(ImuScores.FIELDS)).to_csv(
             tmp, index=False, float_format="%.9g"
         )
-    png_path = out / f"{stem}_v_imu.png"
+    png_path = out / rf.layer_file(stem, "v_imu", ".png")
     plot_imu_scores(scores, cfg.imu, title=f"{args.imu}", path=png_path)
-    written = [csv_path, png_path, save_config(cfg, out / "config.yaml")]
+    written = [csv_path, png_path, save_config(cfg, out / rf.CONFIG)]
 
     moving = np.abs(run_.speed) >= cfg.estimator.min_speed
     whole = observe_cell(scores.v_imu_raw, run_.speed, cfg.imu, 1, cfg.estimator.min_speed)
@@ -79,7 +81,7 @@ def run(args) -> int:
             "# roughest terrain the rover should still cross; load it after your other config.\n"
             f"imu:\n  imu_max: {prop:.6g}\n"
         )
-        written.append(atomic_write_text(out / "imu_max.yaml", text))
+        written.append(atomic_write_text(out / rf.IMU_MAX, text))
         print(f"proposed imu.imu_max = {prop:.4g} 1/s (configured {cfg.imu.imu_max:g})")
     except ImuDataError as e:
         print(f"no imu.imu_max proposal: {e}")

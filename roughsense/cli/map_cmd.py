@@ -38,7 +38,10 @@ def add_arguments(p):
 
 def run(args) -> int:
     from roughsense.app.mapping import map_cloud
-    from roughsense.config import load_config, save_config
+    from roughsense.config import load_config
+    from roughsense.io import runfolder as rf
+    from roughsense.io.config_file import save_config
+    from roughsense.io.costmap_file import save_costmap
 
     cfg = load_config(args.config)
     out = Path(args.output)
@@ -46,11 +49,11 @@ def run(args) -> int:
     stem = Path(args.map).stem
     cm = res.costmap
     written = [
-        cm.save(out / f"{stem}_costmap.npz"),
-        save_config(cfg, out / "config.yaml"),
-        cm.save_png(out / f"{stem}_{args.layer}.png", args.layer),
+        save_costmap(cm, out / rf.map_costmap(stem)),
+        save_config(cfg, out / rf.CONFIG),
+        cm.save_png(out / rf.layer_file(stem, args.layer, ".png"), args.layer),
     ]
-    written.append(cm.save_ply(out / f"{stem}_{args.layer}.ply", args.layer))
+    written.append(cm.save_ply(out / rf.layer_file(stem, args.layer, ".ply"), args.layer))
     s = res.summary()
     print(
         f"{res.source}: {s['points']} points ({s['dropped']} dropped), {s['cells']} cells, "

@@ -51,6 +51,8 @@ def run(args) -> int:
 
 
 def print_report(res, outdir) -> None:
+    from roughsense.io import runfolder as rf
+
     s = res.summary()
     t = res.timing
     print(
@@ -63,7 +65,8 @@ def print_report(res, outdir) -> None:
         + "   ".join(f"{r.block} {r.mean_us:,.0f}" for r in t.itertuples() if r.mean_us == r.mean_us)
     )
     if s["n_problems"]:
-        print(f"{s['n_problems']} problem(s) found in the data (see summary.json), e.g.:")
+        print(f"{s['n_problems']} problem(s) found in the data (see {rf.SUMMARY}), e.g.:")
         for p in s["problems"][:5]:
             print(f"  - {p}")
-    print(f"outputs in {outdir}/ (costmap.npz, maps.png, updates.csv, predictions.csv, timing.csv, ...)")
+    names = (rf.COSTMAP, rf.MAPS_PNG, rf.UPDATES, rf.PREDICTIONS, rf.TIMING)
+    print(f"outputs in {outdir}/ ({', '.join(names)}, ...)")

@@ -27,9 +27,11 @@ def add_arguments(p):
 def run(args) -> int:
     import pandas as pd
 
-    from roughsense.config import load_config, save_config
+    from roughsense.config import load_config
     from roughsense.core.spectrum import bands_yaml, find_resonances
+    from roughsense.io import runfolder as rf
     from roughsense.io.atomic import atomic_path, atomic_write_text
+    from roughsense.io.config_file import save_config
     from roughsense.io.imu_csv import read_imu_csv
     from roughsense.viz.plots_imu import plot_spectra
 
@@ -54,7 +56,7 @@ def run(args) -> int:
         for name, peaks in (("stationary", res.peaks_stationary), ("moving", res.peaks_moving))
         for p in peaks
     ]
-    table = out / "spectrum_peaks.csv"
+    table = out / rf.SPECTRUM_PEAKS
     with atomic_path(table) as tmp:
         pd.DataFrame(
             rows, columns=["recording", "freq_hz", "prominence_db", "width_hz", "level_db", "shared"]
@@ -72,14 +74,14 @@ def run(args) -> int:
         + ("no shared line: nothing to notch\n" if not res.shared else "")
         + "load with: --config this_file.yaml (or copy the imu: notch_bands key into your config)"
     )
-    yaml_path = atomic_write_text(out / "notch_bands.yaml", bands_yaml(res.bands, header))
-    fig_path = out / "spectrum.png"
+    yaml_path = atomic_write_text(out / rf.NOTCH_BANDS, bands_yaml(res.bands, header))
+    fig_path = out / rf.SPECTRUM_PNG
     plot_spectra(
         res,
         title=f"stationary {Path(args.stationary).name} vs moving {Path(args.moving).name}",
         path=fig_path,
     )
-    written = [yaml_path, fig_path, table, save_config(cfg, out / "config.yaml")]
+    written = [yaml_path, fig_path, table, save_config(cfg, out / rf.CONFIG)]
     print(
         f"peaks: {len(res.peaks_stationary)} stationary, {len(res.peaks_moving)} moving, {len(res.shared)} shared"
     )

@@ -12,23 +12,19 @@ Layers used across the toolkit (a cost map holds any subset; all are float32, Na
   cell centre [m]), ``status`` (0 ok, 1 empty, 2 sparse, 3 degenerate), ``filled`` (1 = from the
   coarser cell)
 
-Saving (``.npz``) is lossless: the arrays, the geometry and the metadata round-trip exactly.
+In memory only: the lossless ``.npz`` file is :mod:`roughsense.io.costmap_file`
+(``save_costmap`` / ``load_costmap``).
 """
 
 from __future__ import annotations
 
-import json
-import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from roughsense.core.grid import GridGeometry
-from roughsense.errors import CostMapError, InputFileError
-from roughsense.io.atomic import atomic_path
-
-FORMAT_VERSION = 1
+from roughsense.errors import CostMapError
 
 
 @dataclass
@@ -151,42 +147,6 @@ class CostMap:
             df = df[np.isfinite(df[known_only])].reset_index(drop=True)
         return df
 
-    # -- persistence -----------------------------------------------------------------------
-    def save(self, path: str | os.PathLike) -> Path:
-        """Lossless ``.npz`` (atomic)."""
-        p = Path(path)
-        if p.suffix != ".npz":
-            p = p.with_suffix(".npz")
-        header = {
-            "format": "roughsense-costmap",
-            "version": FORMAT_VERSION,
-            "geometry": self.geometry.to_dict(),
-            "layers": self.names,
-            "meta": _jsonable(self.meta),
-        }
-        arrays = {f"layer__{n}": a for n, a in self.layers.items()}
-        with atomic_path(p) as tmp:
-            with open(tmp, "wb") as fh:
-                np.savez_compressed(fh, header=np.array(json.dumps(header)), **arrays)
-        return p
-
-    @classmethod
-    def load(cls, path: str | os.PathLike) -> CostMap:
-        p = Path(path)
-        if not p.is_file():
-            raise InputFileError(f"cost map file {p} does not exist")
-        try:
-            with np.load(p, allow_pickle=False) as z:
-                header = json.loads(str(z["header"]))
-                if header.get("format") != "roughsense-costmap":
-                    raise CostMapError(f"{p} is not a RoughSense cost map (format {header.get('format')!r})")
-                layers = {n: z[f"layer__{n}"] for n in header["layers"]}
-        except CostMapError:
-            raise
-        except Exception as e:  # zipfile / pickle / key errors from a foreign or damaged file
-            raise InputFileError(f"{p} is not a readable RoughSense cost map (.npz): {e}") from None
-        return cls(GridGeometry.from_dict(header["geometry"]), layers, header.get("meta", {}))
-
     def save_png(self, path, layer: str = "v_pc", **kw) -> Path:
         from roughsense.viz.figures import plot_costmap
 
@@ -216,14 +176,3 @@ class CostMap:
                 return n
         return self.names[0] if self.names else "v_pc"
 
-
-def _jsonable(v):
-    if isinstance(v, dict):
-        return {str(k): _jsonable(x) for k, x in v.items()}
-    if isinstance(v, (list, tuple)):
-        return [_jsonable(x) for x in v]
-    if isinstance(v, np.generic):
-        return v.item()
-    if isinstance(v, np.ndarray):
-        return v.tolist()
-    return v

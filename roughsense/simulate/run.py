@@ -243,34 +243,34 @@ def truth_description(run: SimRun) -> dict:
 
 def write_truth(run: SimRun, outdir: str | os.PathLike) -> dict[str, Path]:
     """Ground truth as ``truth.npz`` (cell layers, heightfield, path, true poses) and ``truth.json``."""
+    from roughsense.io import runfolder as rf
     from roughsense.io.atomic import atomic_path, atomic_write_text
 
     out = Path(outdir)
     out.mkdir(parents=True, exist_ok=True)
     tr = run.truth
-    npz = out / "truth.npz"
-    with atomic_path(npz) as tmp:
-        with open(tmp, "wb") as fh:
-            np.savez_compressed(
-                fh,
-                roughness=tr.roughness,
-                gain=tr.gain,
-                label=tr.label,
-                compliance=tr.compliance,
-                count=tr.count,
-                resolution=tr.resolution,
-                index0=np.array(tr.index0),
-                heights=run.terrain.heights.astype(np.float32),
-                heights_origin=np.array(run.terrain.origin),
-                heights_spacing=run.terrain.spacing,
-                gain_field=run.terrain.gain.astype(np.float32),
-                path=run.driven_path,
-                true_poses=run.true_poses,
-                region_names=np.array(tr.region_names),
-                compliance_names=np.array(tr.compliance_names),
-            )
+    npz = out / rf.TRUTH_NPZ
+    with atomic_path(npz) as tmp, open(tmp, "wb") as fh:
+        np.savez_compressed(
+            fh,
+            roughness=tr.roughness,
+            gain=tr.gain,
+            label=tr.label,
+            compliance=tr.compliance,
+            count=tr.count,
+            resolution=tr.resolution,
+            index0=np.array(tr.index0),
+            heights=run.terrain.heights.astype(np.float32),
+            heights_origin=np.array(run.terrain.origin),
+            heights_spacing=run.terrain.spacing,
+            gain_field=run.terrain.gain.astype(np.float32),
+            path=run.driven_path,
+            true_poses=run.true_poses,
+            region_names=np.array(tr.region_names),
+            compliance_names=np.array(tr.compliance_names),
+        )
     js = atomic_write_text(
-        out / "truth.json", json.dumps(truth_description(run), indent=2, default=_json_default)
+        out / rf.TRUTH_JSON, json.dumps(truth_description(run), indent=2, default=_json_default)
     )
     return {"truth_npz": npz, "truth_json": js}
 
@@ -288,12 +288,13 @@ def _json_default(o):
 def load_truth(path: str | os.PathLike) -> CellTruth:
     """Read the per-cell truth back from a ``truth.npz`` written by :func:`write_truth`."""
     from roughsense.errors import InputFileError
+    from roughsense.io import runfolder as rf
 
     p = Path(path)
     if p.is_dir():
-        p = p / "truth.npz"
+        p = p / rf.TRUTH_NPZ
     if not p.is_file():
-        raise InputFileError(f"{p}: no simulator ground truth (truth.npz) there")
+        raise InputFileError(f"{p}: no simulator ground truth ({rf.TRUTH_NPZ}) there")
     try:
         d = np.load(p, allow_pickle=False)
         return CellTruth(
@@ -324,9 +325,6 @@ def odom_drift(t0: float = T0, rate_xy: tuple = (0.004, -0.002), rate_yaw: float
     return f
 
 
-BAG_NAMES = {"ros2": "run", "ros2-sqlite3": "run", "ros2-mcap": "run", "ros1": "run.bag"}
-
-
 def write_run(
     run: SimRun,
     outdir: str | os.PathLike,
@@ -347,11 +345,13 @@ def write_run(
     :class:`~roughsense.config.BagConfig` (default topics). Returns the paths by name.
     """
     from roughsense.config import BagConfig
+    from roughsense.errors import ArgumentError
+    from roughsense.io import runfolder as rf
     from roughsense.io.bags import WRITE_FORMATS, write_bag
     from roughsense.simulate.rover import simulate_stationary
 
     if fmt not in WRITE_FORMATS:
-        raise ConfigError(f"bag format {fmt!r}: expected one of {', '.join(WRITE_FORMATS)}")
+        raise ArgumentError(f"bag format {fmt!r}: expected one of {', '.join(WRITE_FORMATS)}")
     cfg = cfg if cfg is not None else BagConfig()
     out = Path(outdir)
     out.mkdir(parents=True, exist_ok=True)
@@ -359,7 +359,7 @@ def write_run(
     t = time.perf_counter()
     records = [run.imu, *run.poses, *run.speeds, *run.clouds]
     paths["bag"] = write_bag(
-        out / BAG_NAMES[fmt],
+        out / rf.sim_bag(rf.SIM_BAG, fmt),
         records,
         cfg,
         fmt=fmt,
@@ -372,9 +372,13 @@ def write_run(
             stationary_seconds, run.speed, run.seed, run.rover, t0=run.meta.get("t0", T0)
         )
         sp = [Speed(float(x), run.speed) for x in np.arange(st.t[0], st.t[-1], 0.1)]
-        name = "stationary.bag" if fmt == "ros1" else "stationary"
         paths["stationary_bag"] = write_bag(
-            out / name, [st, *sp], cfg, fmt=fmt, overwrite=overwrite, imu_frame="livox_frame"
+            out / rf.sim_bag(rf.SIM_STATIONARY_BAG, fmt),
+            [st, *sp],
+            cfg,
+            fmt=fmt,
+            overwrite=overwrite,
+            imu_frame="livox_frame",
         )
     run.meta.setdefault("timings_s", {})["write_bag"] = time.perf_counter() - t
     paths.update(write_truth(run, out))

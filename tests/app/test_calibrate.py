@@ -7,6 +7,7 @@ from roughsense.config import load_config
 from roughsense.core.costmap import CostMap
 from roughsense.core.grid import GridGeometry
 from roughsense.errors import CostMapError
+from roughsense.io.costmap_file import save_costmap
 
 
 def cm():
@@ -33,7 +34,7 @@ def test_region_restricts_cells():
 
 
 def test_cli_writes_loadable_config(tmp_path, capsys):
-    p = cm().save(tmp_path / "m.npz")
+    p = save_costmap(cm(), tmp_path / "m.npz")
     assert main(["calibrate", str(p), "--percentile", "100", "-o", str(tmp_path / "cal.yaml")]) == 0
     cfg = load_config(tmp_path / "cal.yaml")
     assert cfg.roughness.pc_max == pytest.approx(0.1) and cfg.imu.imu_max == pytest.approx(10.0)

@@ -8,9 +8,9 @@ import pytest
 from roughsense.app.pipeline import run_bag, run_records
 from roughsense.cli import main
 from roughsense.config import Config
-from roughsense.core.costmap import CostMap
 from roughsense.errors import RunError
 from roughsense.io.bags import ros_messages, write_bag, write_messages
+from roughsense.io.costmap_file import load_costmap
 from tests.synth import make_run
 
 CFG = Config()
@@ -35,7 +35,7 @@ def test_three_formats_same_maps(bags, tmp_path):
     for fmt, path in bags.items():
         res = run_bag(path, CFG, outdir=tmp_path / fmt)
         assert not res.partial and res.problems == []
-        maps[fmt] = CostMap.load(tmp_path / fmt / "costmap.npz")
+        maps[fmt] = load_costmap(tmp_path / fmt / "costmap.npz")
         assert len(res.updates) == 16  # cells kx = 0 .. 15 along the 4 m path
     ref = maps["ros2"]
     for fmt, cm in maps.items():
@@ -114,7 +114,7 @@ def test_failure_midway_leaves_partial_outputs(records, tmp_path):
     res.write(tmp_path / "p")
     s = json.loads((tmp_path / "p" / "summary.json").read_text())
     assert s["partial"] is True and "disk read error" in s["reason"]
-    assert CostMap.load(tmp_path / "p" / "costmap.npz").meta["partial"] is True
+    assert load_costmap(tmp_path / "p" / "costmap.npz").meta["partial"] is True
 
     def interrupted():
         for i, r in enumerate(records):

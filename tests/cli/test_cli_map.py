@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from roughsense.cli import main
-from roughsense.core.costmap import CostMap
 from roughsense.io.clouds import write_cloud
+from roughsense.io.costmap_file import load_costmap
 from tests.conftest import noisy_plane
 
 
@@ -26,7 +26,7 @@ def test_map_whole_writes_outputs(ply, tmp_path, capsys):
     assert code == 0, err
     for name in ("site_costmap.npz", "site_v_pc.png", "site_v_pc.ply", "config.yaml"):
         assert (out / name).is_file()
-    cm = CostMap.load(out / "site_costmap.npz")
+    cm = load_costmap(out / "site_costmap.npz")
     assert cm.geometry.shape == (12, 12)
     assert np.nanmedian(cm["v_pc_raw"]) == pytest.approx(0.01, rel=0.1)
     assert "144 known" in stdout and "median" in stdout
@@ -39,7 +39,7 @@ def test_map_window_with_config(ply, tmp_path, capsys):
         capsys, "map", ply, "--pose", 1.5, 1.5, 0.0, "--config", cfg, "-o", tmp_path / "w"
     )
     assert code == 0, err
-    cm = CostMap.load(tmp_path / "w" / "site_costmap.npz")
+    cm = load_costmap(tmp_path / "w" / "site_costmap.npz")
     assert cm.geometry.shape == (5, 5)
     assert "window: 1.0" in (tmp_path / "w" / "config.yaml").read_text()
 

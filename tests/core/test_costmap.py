@@ -3,7 +3,7 @@ import pytest
 
 from roughsense.core.costmap import CostMap
 from roughsense.core.grid import GridGeometry
-from roughsense.errors import CostMapError, InputFileError
+from roughsense.errors import CostMapError
 
 
 def make_map():
@@ -12,18 +12,6 @@ def make_map():
     v[2, 3] = np.nan
     z = np.full(g.shape, 0.5, np.float32)
     return CostMap(g, {"v_pc": v, "z": z}, meta={"source": "unit", "pose": [1.0, 2.0, 0.0]})
-
-
-def test_npz_round_trip_lossless(tmp_path):
-    cm = make_map()
-    p = cm.save(tmp_path / "a.npz")
-    back = CostMap.load(p)
-    assert back.geometry == cm.geometry
-    assert back.names == cm.names
-    for n in cm.names:
-        assert back[n].dtype == np.float32
-        np.testing.assert_array_equal(back[n], cm[n])  # NaN in the same places too
-    assert back.meta == cm.meta
 
 
 def test_layer_shape_checked_and_missing_layer_named():
@@ -68,31 +56,3 @@ def test_png_and_ply(tmp_path):
     assert grey.sum() == 4  # the one unknown cell's 4 vertices
     verts = np.asarray(mesh.vertices)
     assert np.allclose(verts[:, 2], 0.5)
-
-
-def test_load_rejects_foreign_files(tmp_path):
-    with pytest.raises(InputFileError, match="does not exist"):
-        CostMap.load(tmp_path / "none.npz")
-    bad = tmp_path / "bad.npz"
-    bad.write_bytes(b"not a zip")
-    with pytest.raises(InputFileError, match="not a readable"):
-        CostMap.load(bad)
-    other = tmp_path / "other.npz"
-    np.savez(other, x=np.zeros(3))
-    with pytest.raises(InputFileError):
-        CostMap.load(other)
-
-
-def test_atomic_save_keeps_old_file_on_failure(tmp_path, monkeypatch):
-    cm = make_map()
-    p = cm.save(tmp_path / "a.npz")
-    before = p.read_bytes()
-
-    def boom(*a, **k):
-        raise RuntimeError("disk full")
-
-    monkeypatch.setattr(np, "savez_compressed", boom)
-    with pytest.raises(RuntimeError):
-        cm.save(p)
-    assert p.read_bytes() == before
-    assert [f.name for f in tmp_path.iterdir()] == ["a.npz"]

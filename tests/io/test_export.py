@@ -10,6 +10,8 @@ from roughsense.cli import main
 from roughsense.core.costmap import CostMap
 from roughsense.core.grid import GridGeometry
 from roughsense.io import export as E
+from roughsense.io.costmap_file import load_costmap, save_costmap
+from roughsense.io.ros.messages import typestore
 
 
 def make_costmap(seed: int = 0) -> CostMap:
@@ -131,7 +133,7 @@ def _read_bag(path, msgtype):
     from rosbags.highlevel import AnyReader
 
     out = {}
-    with AnyReader([path], default_typestore=E.ros2_typestore()) as r:
+    with AnyReader([path], default_typestore=typestore(2)) as r:
         for conn, t, raw in r.messages(connections=[c for c in r.connections if c.msgtype == msgtype]):
             out[conn.topic] = (t, r.deserialize(raw, conn.msgtype))
     return out
@@ -211,7 +213,7 @@ def test_table_round_trip(tmp_path, fmt):
 def test_npz_export(tmp_path):
     cm = make_costmap()
     (p,) = E.export(cm, "npz", tmp_path / "cm")
-    back = CostMap.load(p)
+    back = load_costmap(p)
     for n in cm.names:
         np.testing.assert_array_equal(back[n], cm[n])
 
@@ -219,7 +221,7 @@ def test_npz_export(tmp_path):
 # -- CLI ----------------------------------------------------------------------------------------
 def test_cli_export_ok_and_errors(tmp_path, capsys):
     cm = make_costmap()
-    src = cm.save(tmp_path / "cm.npz")
+    src = save_costmap(cm, tmp_path / "cm.npz")
     assert main(["export", str(src), "--format", "nav2", "--layer", "v_pc", "-o", str(tmp_path / "n")]) == 0
     assert (tmp_path / "n.yaml").is_file() and (tmp_path / "n.pgm").is_file()
     assert main(["export", str(src), "--format", "gridmap-bag", "-o", str(tmp_path / "b")]) == 0

@@ -1,0 +1,195 @@
+"""The run-folder schema: every file name a run, a map, an evaluation, a demo or a simulation
+writes, defined once, and the readers of what is found in such a folder.
+
+``roughsense run`` (:meth:`roughsense.app.pipeline.RunResult.write`) writes into its folder:
+
+==========================  ====================================================================
+name                        content
+==========================  ====================================================================
+:data:`COSTMAP`             ``costmap.npz``: the lossless cost map (:mod:`roughsense.io.costmap_file`)
+:data:`MAPS_PNG`            ``maps.png``: V_pc | V_imu observed | V_corrected with the driven path
+:data:`RLS_PNG`             ``rls.png``: alpha, beta and the observations over time
+:data:`COSTMAP_PLY`         ``costmap_v_corrected.ply``: the V_corrected surface
+:data:`CELLS`               ``cells.csv``: one row per known cell
+:data:`UPDATES`             ``updates.csv``: one row per update
+:data:`PREDICTIONS`         ``predictions.csv``: the predictions made at each update
+:data:`TRAJECTORY`          ``trajectory.csv``: t, x, y, z of the poses used
+:data:`TIMING`              ``timing.csv``: per-block time per update
+:data:`CONFIG`              ``config.yaml``: the resolved configuration
+:data:`SUMMARY`             ``summary.json``: counts, parameters, problems, ``partial``
+:func:`eval_file`           ``eval_pairs.csv``, ``eval_error_vs_distance.csv``, ``eval_bands.csv``,
+                            ``eval_timing.csv``, ``eval_summary.json``, ``eval_error_vs_distance.png``,
+                            ``eval_bands.png`` (:meth:`roughsense.app.evaluate.Evaluation.write`)
+==========================  ====================================================================
+
+``roughsense map`` writes ``<stem>_costmap.npz`` (:func:`map_costmap`), ``<stem>_<layer>.png`` /
+``.ply`` and :data:`CONFIG`; ``roughsense imu`` ``<stem>_v_imu.csv`` / ``.png`` and
+:data:`IMU_MAX`; ``roughsense spectrum`` :data:`SPECTRUM_PEAKS`, :data:`NOTCH_BANDS`,
+:data:`SPECTRUM_PNG`; ``roughsense calibrate`` :data:`CALIBRATION`. The demo writes per case a
+:data:`DEMO_SIM` folder (the simulated bags :data:`SIM_BAG` / :data:`SIM_STATIONARY_BAG` and
+:data:`TRUTH_NPZ` / :data:`TRUTH_JSON`), a :data:`DEMO_RUN` run folder, :data:`SPECTRUM_PNG`
+and :data:`VPC_VS_TRUTH_PNG`; over all cases :data:`DEMO_SUMMARY_CSV`, :data:`DEMO_SUMMARY_MODELS_CSV`, :data:`DEMO_SUMMARY_MD`,
+:data:`DEMO_SUMMARY_JSON` and :data:`ERROR_VS_DISTANCE_PNG`.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+
+from roughsense.errors import InputFileError
+
+# -- a run (roughsense run) -----------------------------------------------------------------------
+COSTMAP = "costmap.npz"
+MAPS_PNG = "maps.png"
+RLS_PNG = "rls.png"
+COSTMAP_PLY = "costmap_v_corrected.ply"
+CELLS = "cells.csv"
+UPDATES = "updates.csv"
+PREDICTIONS = "predictions.csv"
+TRAJECTORY = "trajectory.csv"
+TIMING = "timing.csv"
+CONFIG = "config.yaml"
+SUMMARY = "summary.json"
+
+# -- its evaluation (roughsense evaluate) --------------------------------------------------------
+EVAL_PREFIX = "eval"
+
+
+def eval_file(name: str, prefix: str = EVAL_PREFIX) -> str:
+    """``<prefix>_<name>``, e.g. ``eval_file("bands.csv")`` → ``"eval_bands.csv"``."""
+    return f"{prefix}_{name}"
+
+
+# -- other commands --------------------------------------------------------------------------------
+CALIBRATION = "calibration.yaml"  #: roughsense calibrate: proposed pc_max / imu_max
+IMU_MAX = "imu_max.yaml"  #: roughsense imu: proposed imu_max
+SPECTRUM_PEAKS = "spectrum_peaks.csv"  #: roughsense spectrum: the peaks table
+NOTCH_BANDS = "notch_bands.yaml"  #: roughsense spectrum: the proposed notch bands
+SPECTRUM_PNG = "spectrum.png"  #: roughsense spectrum / demo: stationary vs moving spectra
+#: clouds offered beside a cost map (the first one found)
+CLOUD_NAMES = ("map.ply", "map.pcd", "cloud_map.ply")
+
+
+def map_costmap(stem: str) -> str:
+    """``roughsense map``'s cost map file of a cloud ``stem``: ``<stem>_costmap.npz``."""
+    return f"{stem}_{COSTMAP}"
+
+
+def layer_file(stem: str, layer: str, suffix: str) -> str:
+    """``<stem>_<layer><suffix>`` (``roughsense map`` figures and meshes, ``roughsense imu`` tables)."""
+    return f"{stem}_{layer}{suffix}"
+
+
+# -- simulation and demo ---------------------------------------------------------------------------
+SIM_BAG = "run"  #: the simulated run's ROS 2 bag folder (``run.bag`` for ROS 1: :func:`sim_bag`)
+SIM_STATIONARY_BAG = "stationary"  #: the wheels spinning in the air
+TRUTH_NPZ = "truth.npz"
+TRUTH_JSON = "truth.json"
+DEMO_SIM = "sim"
+DEMO_RUN = "run"
+VPC_VS_TRUTH_PNG = "vpc_vs_true_roughness.png"
+DEMO_SUMMARY_CSV = "summary.csv"
+DEMO_SUMMARY_MODELS_CSV = "summary_models.csv"
+DEMO_SUMMARY_MD = "summary.md"
+DEMO_SUMMARY_JSON = "summary.json"
+ERROR_VS_DISTANCE_PNG = "error_vs_distance.png"
+
+
+def sim_bag(name: str, fmt: str) -> str:
+    """A simulated bag's name: a folder for ROS 2 formats, ``<name>.bag`` for ``ros1``."""
+    return f"{name}.bag" if fmt == "ros1" else name
+
+
+# -- readers ---------------------------------------------------------------------------------------
+def find_costmap(folder: str | os.PathLike) -> Path:
+    """The cost map of a folder: :data:`COSTMAP` (a run) or the one ``*costmap*.npz`` (a map)."""
+    p = Path(folder)
+    cand = [p / COSTMAP] if (p / COSTMAP).is_file() else sorted(p.glob("*costmap*.npz"))
+    if not cand:
+        raise InputFileError(f"folder {p} holds no cost map (expected {COSTMAP} or *_{COSTMAP})")
+    if len(cand) > 1:
+        raise InputFileError(
+            f"folder {p} holds several cost maps ({', '.join(c.name for c in cand)}): name the one to use"
+        )
+    return cand[0]
+
+
+def find_cloud(folder: str | os.PathLike) -> Path | None:
+    """The first of :data:`CLOUD_NAMES` present in ``folder``, else None."""
+    for name in CLOUD_NAMES:
+        if (Path(folder) / name).is_file():
+            return Path(folder) / name
+    return None
+
+
+def trajectory_xyz(df) -> np.ndarray | None:
+    """x, y, z [m] (n, 3) of a trajectory table with columns x, y[, z] (z = NaN if absent);
+    None without x or y."""
+    if not {"x", "y"} <= set(df.columns):
+        return None
+    z = df["z"].to_numpy(np.float64) if "z" in df.columns else np.full(len(df), np.nan)
+    return np.column_stack([df["x"].to_numpy(np.float64), df["y"].to_numpy(np.float64), z])
+
+
+def read_trajectory(path: str | os.PathLike) -> np.ndarray:
+    """x, y, z [m] (n, 3) of a trajectory CSV (:data:`TRAJECTORY`) with columns t, x, y[, z]
+    (z = NaN if absent)."""
+    import pandas as pd
+
+    p = Path(path)
+    if not p.is_file():
+        raise InputFileError(f"trajectory file {p} does not exist")
+    try:
+        df = pd.read_csv(p)
+    except Exception as e:  # pandas parser errors on a damaged file
+        raise InputFileError(f"{p} is not a readable CSV: {e}") from None
+    xyz = trajectory_xyz(df)
+    if xyz is None:
+        missing = [c for c in ("x", "y") if c not in df.columns]
+        raise InputFileError(f"{p}: missing column(s) {', '.join(missing)} (expected t, x, y, z)")
+    return xyz
+
+
+__all__ = [
+    "COSTMAP",
+    "MAPS_PNG",
+    "RLS_PNG",
+    "COSTMAP_PLY",
+    "CELLS",
+    "UPDATES",
+    "PREDICTIONS",
+    "TRAJECTORY",
+    "TIMING",
+    "CONFIG",
+    "SUMMARY",
+    "EVAL_PREFIX",
+    "eval_file",
+    "CALIBRATION",
+    "IMU_MAX",
+    "SPECTRUM_PEAKS",
+    "NOTCH_BANDS",
+    "SPECTRUM_PNG",
+    "CLOUD_NAMES",
+    "map_costmap",
+    "layer_file",
+    "SIM_BAG",
+    "SIM_STATIONARY_BAG",
+    "TRUTH_NPZ",
+    "TRUTH_JSON",
+    "DEMO_SIM",
+    "DEMO_RUN",
+    "VPC_VS_TRUTH_PNG",
+    "DEMO_SUMMARY_CSV",
+    "DEMO_SUMMARY_MODELS_CSV",
+    "DEMO_SUMMARY_MD",
+    "DEMO_SUMMARY_JSON",
+    "ERROR_VS_DISTANCE_PNG",
+    "sim_bag",
+    "find_costmap",
+    "find_cloud",
+    "read_trajectory",
+    "trajectory_xyz",
+]
