@@ -13,7 +13,6 @@ import numpy as np
 
 from roughsense.app.mapping import map_cloud
 from roughsense.config import Config
-from roughsense.io.costmap_file import save_costmap
 from roughsense.io.clouds import write_cloud
 from roughsense.io.costmap_file import save_costmap
 from roughsense.io.costmap_ply import write_costmap_ply
