@@ -1,5 +1,5 @@
-# The two commands of the README. Each installs what it needs first (scripts/setup.sh).
-.PHONY: setup demo test bench lint
+# The commands of the README and CONTRIBUTING.md. Each installs what it needs first (scripts/setup.sh).
+.PHONY: setup demo test bench lint format check deadcode
 setup:
 	@bash scripts/setup.sh
 
@@ -14,3 +14,19 @@ bench: setup
 
 lint: setup
 	.venv/bin/ruff check .
+
+# rewrite the code the way `make check` wants it (lint fixes, then formatting)
+format: setup
+	.venv/bin/ruff check --fix .
+	.venv/bin/ruff format .
+
+# the static checks of CI: lint, formatting, types (core/ and io/), the import contract
+check: setup
+	.venv/bin/ruff check .
+	.venv/bin/ruff format --check .
+	.venv/bin/python -m mypy
+	.venv/bin/python -m pytest -q -p no:cacheprovider tests/test_architecture.py
+
+# candidates for dead code (check each by hand: numba kernels and CLI hooks are called indirectly)
+deadcode: setup
+	.venv/bin/vulture roughsense --min-confidence 60

@@ -278,7 +278,7 @@ def worker_open3d(name: str, n_poses: int, max_cells: int) -> dict:
         t_bin, c_bin = time.perf_counter() - t0, time.thread_time() - c0
         ncell = starts.size - 1
         t0, c0 = time.perf_counter(), time.thread_time()
-        rm, _, used = B.fit_binned(o3d, spts, keys, starts, cfg, prob, max_cells=max_cells)
+        _rm, _, used = B.fit_binned(o3d, spts, keys, starts, cfg, prob, max_cells=max_cells)
         t_fit, c_fit = time.perf_counter() - t0, time.thread_time() - c0
         frac = used / pts.shape[0]
         out[f"whole_s_{tag}"] = t_bin + t_fit / frac

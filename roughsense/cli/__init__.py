@@ -62,7 +62,7 @@ class RegistryChoices(Sequence):
         return name in self.names
 
 
-def _format_warning(message, category, filename, lineno, line=None):  # noqa: ARG001
+def _format_warning(message, category, filename, lineno, line=None):
     return f"warning: {message}\n"
 
 

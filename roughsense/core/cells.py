@@ -26,7 +26,7 @@ class CellCloud:
             raise PointCloudError(f"points must have shape (n, 3), got {pts.shape}")
         self.resolution = float(resolution)
         self.frame = frame
-        self._sig = None
+        self._sig: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         if pts.shape[0] == 0:
             self.geometry = GridGeometry(self.resolution, (0, 0), (0, 0), frame)
             self.points = pts

@@ -206,13 +206,13 @@ class LocalPredictor:
         self.cfg = cfg or Config()
         self.engine = engine or self.cfg.roughness.engine
         self._fit = get_engine(self.engine)
-        self._fast = self._fit is fit_batched
         self.cloud: CellCloud | None = None
-        self.cache = ArrayFitCache(self.cfg.grid.coarse_factor) if self._fast else FitCache()
+        self.cache: ArrayFitCache | FitCache = (
+            ArrayFitCache(self.cfg.grid.coarse_factor) if self._fit is fit_batched else FitCache()
+        )
         self.map_version = 0
         self._buf = np.empty((256, 3))
         self._sub = np.empty((3, max(self.cfg.roughness.score_points, 3)))
-        self._sig = None
 
     def set_map(self, points: np.ndarray | CellCloud) -> CellCloud:
         """Ingest a new accumulated cloud (the whole map so far, as SLAM publishes it): bin it by
@@ -228,9 +228,9 @@ class LocalPredictor:
         else:
             self.cloud = CellCloud(points, g.resolution, g.frame)
         self.map_version += 1
-        if self._fast:
+        if isinstance(self.cache, ArrayFitCache):
             geo = self.cloud.geometry
-            self._sig = self.cloud.signatures()
+            self.cloud.signatures()  # computed once per cloud, at ingest
             self.cache.rebase((geo.index0[0], geo.index0[1], geo.nx, geo.ny))
         return self.cloud
 
@@ -246,15 +246,15 @@ class LocalPredictor:
             if geometry is not None
             else GridGeometry.window_around(x, y, g.resolution, g.window, g.frame)
         )
-        if not self._fast:
-            fits = self.cache.fits(self._fit, self.cloud, self.cloud.ranges(geom), z, False, self.cfg)
+        c = self.cache
+        if isinstance(c, FitCache):
+            fits = c.fits(self._fit, self.cloud, self.cloud.ranges(geom), z, False, self.cfg)
             filled = np.zeros(geom.size, bool)
             if g.fill_from_coarse:
-                filled = self._fill(geom, fits, z)
+                filled = self._fill(self.cloud, c, geom, fits, z)
             return assemble_result(geom, fits, filled, self.cfg)
         rc = self.cfg.roughness
-        c = self.cache
-        sig, zlo, zhi = self._sig
+        sig, zlo, zhi = self.cloud.signatures()
         out, filled, hits, misses, self._buf = window_fits(
             self.cloud.points,
             self.cloud.starts,
@@ -287,13 +287,13 @@ class LocalPredictor:
         c.misses += misses
         return assemble_result(geom, CellFits(*out), filled, self.cfg)
 
-    def _fill(self, geom: GridGeometry, fits: CellFits, z: float) -> np.ndarray:
+    def _fill(
+        self, cloud: CellCloud, cache: FitCache, geom: GridGeometry, fits: CellFits, z: float
+    ) -> np.ndarray:
         """Coarse fill of the plain (non-compiled) path, with the coarse fits cached too."""
         tag = self.cfg.grid.coarse_factor
 
         def cached(cloud, ranges, zref, cell_min_mode, cfg, resolution=None):
-            return self.cache.fits(
-                self._fit, cloud, ranges, z, cell_min_mode, cfg, tag=tag, resolution=resolution
-            )
+            return cache.fits(self._fit, cloud, ranges, z, cell_min_mode, cfg, tag=tag, resolution=resolution)
 
-        return fill_from_coarse(self.cloud, geom, fits, cached, z, False, self.cfg)
+        return fill_from_coarse(cloud, geom, fits, cached, z, False, self.cfg)

@@ -284,15 +284,15 @@ def fit_chunked(
     chunk to ``progress`` (the results do not depend on the chunking). Without ``progress`` the
     batched engine fits every cell in one call."""
     rstart, rbeg, rend, kx, ky = ranges
-    C = rstart.shape[0] - 1
-    if C <= chunk_cells or progress is None and fit is fit_batched:
-        out = fit(cloud, ranges, np.full(C, zr), cell_min_mode, cfg)
+    n_cells = rstart.shape[0] - 1
+    if n_cells <= chunk_cells or (progress is None and fit is fit_batched):
+        out = fit(cloud, ranges, np.full(n_cells, zr), cell_min_mode, cfg)
         if progress is not None:
             progress(int((rend - rbeg).sum()))
         return out
     parts = []
-    for a in range(0, C, chunk_cells):
-        b = min(C, a + chunk_cells)
+    for a in range(0, n_cells, chunk_cells):
+        b = min(n_cells, a + chunk_cells)
         r0, r1 = rstart[a], rstart[b]
         sub = (rstart[a : b + 1] - r0, rbeg[r0:r1], rend[r0:r1], kx[a:b], ky[a:b])
         parts.append(fit(cloud, sub, np.full(b - a, zr), cell_min_mode, cfg))
@@ -319,7 +319,7 @@ def fill_from_coarse(
     filled = np.zeros(geometry.size, bool)
     if not need.any():
         return filled
-    kx, ky = (a.ravel() for a in geometry.keys())
+    kx, ky = (a.ravel() for a in geometry.keys())  # noqa: SIM118 - GridGeometry.keys(), not a dict
     ckx, cky = np.floor_divide(kx[need], f), np.floor_divide(ky[need], f)
     coarse = GridGeometry.from_keys(
         int(ckx.min()), int(cky.min()), int(ckx.max()), int(cky.max()), g.resolution * f, g.frame
@@ -327,7 +327,7 @@ def fill_from_coarse(
     # only the coarse cells that some sparse fine cell needs
     lin = (cky - coarse.index0[1]) * coarse.nx + (ckx - coarse.index0[0])
     uniq, inv = np.unique(lin, return_inverse=True)
-    rstart, rbeg, rend, gkx, gky = cloud.ranges(coarse, factor=f)
+    _, rbeg, rend, gkx, gky = cloud.ranges(coarse, factor=f)
     per = f * f
     sel_r = (uniq[:, None] * per + np.arange(per)[None, :]).ravel()
     ranges = (

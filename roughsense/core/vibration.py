@@ -41,6 +41,7 @@ cell while moving, normalised and clipped like a single sample.
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass
 
@@ -96,7 +97,7 @@ def design_notch(bands, sample_rate: float, order: int = 2) -> np.ndarray:
             )
         edges.append((lo, hi, name))
     order_idx = sorted(range(len(edges)), key=lambda j: edges[j][0])
-    for a, b in zip(order_idx, order_idx[1:]):
+    for a, b in itertools.pairwise(order_idx):
         if edges[b][0] < edges[a][1]:
             raise FilterDesignError(
                 f"{edges[a][2]} and {edges[b][2]} overlap "

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import json
 import math
 
@@ -155,7 +156,7 @@ def test_true_roughness_ranks_the_designed_regions(kind, order, lunalab):
     t = lunalab if kind == "lunalab" else make_terrain(kind, seed=0)
     tr = t.true_roughness(0.25)
     means = [np.nanmean(tr.roughness[tr.label == t.region_names.index(n)]) for n in order]
-    assert all(a < b for a, b in zip(means, means[1:])), dict(zip(order, means))
+    assert all(a < b for a, b in itertools.pairwise(means)), dict(zip(order, means))
     assert means[-1] > 3 * means[0]
 
 

@@ -118,7 +118,7 @@ def ransac_best(local, n, kx, ky, seed, iters, thr, score_points, sub):
     un = np.uint64(n)
     for _ in range(iters):
         state, i1, i2, i3 = draw3(state, un)
-        if i1 == i2 or i1 == i3 or i2 == i3:
+        if i1 == i2 or i1 == i3 or i2 == i3:  # noqa: SIM109 - scalar compares in the compiled loop
             continue
         ux = local[i2, 0] - local[i1, 0]
         uy = local[i2, 1] - local[i1, 1]
@@ -188,7 +188,7 @@ def finish_plane(local, n, nx, ny, nz, d, thr, refine):
         a11 = syy - sy * my
         a12 = syz - sy * mz
         a22 = szz - sz * mz
-        e0, e1, e2, vx, vy, vz = smallest_eigvec(a00 / k, a01 / k, a02 / k, a11 / k, a12 / k, a22 / k)
+        _e0, e1, e2, vx, vy, vz = smallest_eigvec(a00 / k, a01 / k, a02 / k, a11 / k, a12 / k, a22 / k)
         if not e1 > 1e-12 * max(e2, 1e-300):  # inliers do not span a plane: keep the hypothesis
             break
         nx, ny, nz = vx, vy, vz
@@ -236,7 +236,7 @@ def center_and_check(buf, n):
         a11 += py * py
         a12 += py * pz
         a22 += pz * pz
-    e0, e1, e2, vx, vy, vz = smallest_eigvec(a00 / n, a01 / n, a02 / n, a11 / n, a12 / n, a22 / n)
+    _e0, e1, e2, _vx, _vy, _vz = smallest_eigvec(a00 / n, a01 / n, a02 / n, a11 / n, a12 / n, a22 / n)
     collinear = e1 <= 1e-10 * e2 or e2 <= 1e-20
     return mx, my, mz, collinear
 
