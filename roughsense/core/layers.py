@@ -31,10 +31,6 @@ class Status(IntEnum):
         """The lower-case name (``"ok"``, ``"empty"``, ``"sparse"``, ``"degenerate"``)."""
         return self.name.lower()
 
-    @classmethod
-    def from_label(cls, label: str) -> Status:
-        return cls[label.upper()]
-
 
 #: statuses without a plane of their own (a fill from the coarser cell may replace them)
 NO_POINTS = (Status.EMPTY, Status.SPARSE)

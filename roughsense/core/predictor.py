@@ -109,13 +109,9 @@ class FitCache:
         self.misses += len(miss)
         if miss:
             m = np.asarray(miss, np.int64)
-            per = np.diff(rstart)
-            if np.all(per == per[0]):
-                p = int(per[0])
-                sel = (m[:, None] * p + np.arange(p)[None, :]).ravel()
-                sub = (np.arange(0, m.size * p + 1, p, dtype=np.int64), rbeg[sel], rend[sel], kx[m], ky[m])
-            else:  # pragma: no cover - ranges() always gives equal counts per cell
-                raise ValueError("ranges with unequal counts per cell")
+            p = int(rstart[1] - rstart[0])  # CellCloud.ranges() gives every cell the same count of ranges
+            sel = (m[:, None] * p + np.arange(p)[None, :]).ravel()
+            sub = (np.arange(0, m.size * p + 1, p, dtype=np.int64), rbeg[sel], rend[sel], kx[m], ky[m])
             f = fit(cloud, sub, zr[m], cell_min_mode, cfg, resolution=resolution)
             for j, c in enumerate(miss):
                 out.rmse[c], out.n_points[c], out.inlier_ratio[c] = (
@@ -210,7 +206,6 @@ class LocalPredictor:
         self.cache: ArrayFitCache | FitCache = (
             ArrayFitCache(self.cfg.grid.coarse_factor) if self._fit is fit_batched else FitCache()
         )
-        self.map_version = 0
         self._buf = np.empty((256, 3))
         self._sub = np.empty((3, max(self.cfg.roughness.score_points, 3)))
 
@@ -227,7 +222,6 @@ class LocalPredictor:
             self.cloud = points
         else:
             self.cloud = CellCloud(points, g.resolution, g.frame)
-        self.map_version += 1
         if isinstance(self.cache, ArrayFitCache):
             geo = self.cloud.geometry
             self.cloud.signatures()  # computed once per cloud, at ingest
