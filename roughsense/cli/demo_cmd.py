@@ -43,6 +43,7 @@ def run(args) -> int:
     from pathlib import Path
 
     from roughsense.app.demo import demo_config, run_demo
+    from roughsense.io import runfolder as rf
     from roughsense.simulate.terrain import TERRAINS
 
     terrains = TERRAINS if args.terrain == "all" else (args.terrain,)
@@ -50,21 +51,24 @@ def run(args) -> int:
     res = run_demo(args.output, terrains, args.speed, args.seed, cfg, args.format)
     out = Path(args.output)
     print()
-    print((out / "summary.md").read_text())
+    print((out / rf.DEMO_SUMMARY_MD).read_text())
     for r in res.table.itertuples():
         d = Path(r.outdir)
+        run_dir = d / rf.DEMO_RUN
         print(f"{r.terrain} {r.speed_ms:g} m/s:")
-        print(f"  bag + ground truth   {d / 'sim'}/")
+        print(f"  bag + ground truth   {d / rf.DEMO_SIM}/")
         print(
-            f"  cost maps            {d / 'run' / 'maps.png'}  {d / 'run' / 'costmap.npz'}  "
-            f"{d / 'run' / 'costmap_v_corrected.ply'}"
+            f"  cost maps            {run_dir / rf.MAPS_PNG}  {run_dir / rf.COSTMAP}  {run_dir / rf.COSTMAP_PLY}"
         )
         print(
-            f"  evaluation           {d / 'run' / 'eval_error_vs_distance.png'}  {d / 'run' / 'eval_bands.png'}"
+            f"  evaluation           {run_dir / rf.eval_file('error_vs_distance.png')}  "
+            f"{run_dir / rf.eval_file('bands.png')}"
         )
         print(
-            f"  RLS / spectrum/truth {d / 'run' / 'rls.png'}  {d / 'spectrum.png'}  {d / 'vpc_vs_true_roughness.png'}"
+            f"  RLS / spectrum/truth {run_dir / rf.RLS_PNG}  {d / rf.SPECTRUM_PNG}  {d / rf.VPC_VS_TRUTH_PNG}"
         )
-    print(f"summary: {out / 'summary.md'}  {out / 'summary.csv'}  {out / 'error_vs_distance.png'}")
-    print(f"next: roughsense view {d / 'run'}   |   roughsense evaluate {d / 'run'}")
+    print(
+        f"summary: {out / rf.DEMO_SUMMARY_MD}  {out / rf.DEMO_SUMMARY_CSV}  {out / rf.ERROR_VS_DISTANCE_PNG}"
+    )
+    print(f"next: roughsense view {run_dir}   |   roughsense evaluate {run_dir}")
     return 0
