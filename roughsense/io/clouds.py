@@ -68,7 +68,7 @@ def _read_open3d(p: Path) -> np.ndarray:
     prev = o3d.utility.get_verbosity_level()
     o3d.utility.set_verbosity_level(o3d.utility.VerbosityLevel.Error)
     try:
-        pcd = o3d.io.read_point_cloud(str(p), remove_nan_points=False, remove_infinite_points=False)
+        pcd = o3d.io.read_point_cloud(p, remove_nan_points=False, remove_infinite_points=False)
     finally:
         o3d.utility.set_verbosity_level(prev)
     pts = np.asarray(pcd.points, dtype=np.float64)
@@ -111,6 +111,6 @@ def write_cloud(path: str | os.PathLike, points: np.ndarray, colors: np.ndarray 
         pcd.colors = o3d.utility.Vector3dVector(np.asarray(colors, dtype=np.float64))
     p = Path(path)
     with atomic_path(p) as tmp:
-        if not o3d.io.write_point_cloud(str(tmp), pcd):
+        if not o3d.io.write_point_cloud(tmp, pcd):
             raise InputFileError(f"Open3D could not write {p}")
     return p

@@ -51,9 +51,9 @@ def save_costmap(costmap: CostMap, path: str | os.PathLike) -> Path:
         "meta": to_jsonable(costmap.meta),
     }
     arrays = {f"layer__{n}": a for n, a in costmap.layers.items()}
-    with atomic_path(p) as tmp:
-        with open(tmp, "wb") as fh:
-            np.savez_compressed(fh, header=np.array(json.dumps(header)), **arrays)
+    with atomic_path(p) as tmp, open(tmp, "wb") as fh:
+        # the layer__* keys never collide with savez's allow_pickle, which the stub cannot know
+        np.savez_compressed(fh, header=np.array(json.dumps(header)), **arrays)  # type: ignore[arg-type]
     return p
 
 

@@ -58,6 +58,6 @@ def write_costmap_ply(costmap, path, layer: str = "v_pc", **kw) -> Path:
     mesh = costmap_mesh(costmap, layer, **kw)
     p = Path(path)
     with atomic_path(p) as tmp:
-        if not o3d.io.write_triangle_mesh(str(tmp), mesh, write_ascii=False):
+        if not o3d.io.write_triangle_mesh(tmp, mesh, write_ascii=False):
             raise CostMapError(f"Open3D could not write {p}")
     return p

@@ -132,7 +132,8 @@ def on_odom(rp, topic: str, msg, bag_ns: int) -> None:
             rep.poses_unresolved += 1
             return
         n = math.sqrt(sum(c * c for c in T_fc[3:]))
-        T_fc = T_fc[:3] + tuple(c / n for c in T_fc[3:])
+        qx, qy, qz, qw = (c / n for c in T_fc[3:])
+        T_fc = (T_fc[0], T_fc[1], T_fc[2], qx, qy, qz, qw)
         rp.check_stream(rp.pose_label, t, jumps=True)
         rp.push(t, _pose(t, compose(compose(T_mp, T_fc), T_cb)))
 

@@ -44,6 +44,7 @@ import tempfile
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -248,14 +249,14 @@ def _write(tmp: Path, messages: Iterable[BagMessage], ver: int, storage: str, ts
     if ver == 1:
         from rosbags.rosbag1 import Writer as Writer1
 
-        writer = Writer1(tmp)
+        writer: Any = Writer1(tmp)
     else:
         from rosbags.rosbag2 import StoragePlugin
         from rosbags.rosbag2 import Writer as Writer2
 
         plugin = StoragePlugin.MCAP if storage == "mcap" else StoragePlugin.SQLITE3
         writer = Writer2(tmp, version=9, storage_plugin=plugin)
-    conns: dict[tuple[str, str], object] = {}
+    conns: dict[tuple[str, str], Any] = {}
     serialize = ts.serialize_ros1 if ver == 1 else ts.serialize_cdr
     try:
         with writer:

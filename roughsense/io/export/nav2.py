@@ -21,6 +21,7 @@ from __future__ import annotations
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import cast
 
 import numpy as np
 
@@ -254,7 +255,7 @@ def read_nav2(yaml_path: str | os.PathLike) -> Nav2Map:
     return Nav2Map(
         data,
         float(doc["resolution"]),
-        tuple(float(o) for o in origin),
+        cast(tuple[float, float, float], tuple(float(o) for o in origin)),
         mode,
         negate,
         occ_th,

@@ -17,6 +17,7 @@ Noetic store lacks it).
 from __future__ import annotations
 
 from functools import cache
+from typing import Any
 
 #: ROS 1 definition of tf2_msgs/TFMessage (identical to ROS 2's).
 TF_MESSAGE_MSG = "geometry_msgs/TransformStamped[] transforms\n"
@@ -86,10 +87,10 @@ def make_header(ts, t_ns: int, frame_id: str, seq: int = 0):
 
 def stamp_ns(stamp) -> int:
     """Integer nanoseconds of a ``Time`` message (``sec``/``nanosec``; ROS 1 ``secs``/``nsecs`` too)."""
-    sec = getattr(stamp, "sec", None)
+    sec: Any = getattr(stamp, "sec", None)
     if sec is None:
         sec = getattr(stamp, "secs", 0)
-    nsec = getattr(stamp, "nanosec", None)
+    nsec: Any = getattr(stamp, "nanosec", None)
     if nsec is None:
         nsec = getattr(stamp, "nsecs", 0)
     return int(sec) * 1_000_000_000 + int(nsec)

@@ -19,6 +19,7 @@ Encoding builds a message object of a rosbags typestore (see :mod:`roughsense.io
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Literal
 
 import numpy as np
 
@@ -87,7 +88,7 @@ def decode_pointcloud2(
     """
     height, width = int(msg.height), int(msg.width)
     step, row_step = int(msg.point_step), int(msg.row_step)
-    order = ">" if bool(msg.is_bigendian) else "<"
+    order: Literal["<", ">"] = ">" if bool(msg.is_bigendian) else "<"
     table = field_table(msg)
     names = [t[0] for t in table]
     dup = sorted({n for n in names if names.count(n) > 1})
