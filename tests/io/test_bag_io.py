@@ -417,3 +417,20 @@ def test_damaged_chunk_keeps_what_was_read(tmp_path):
     assert rep.truncated and "reading stopped early" in rep.warnings()[-1]
     assert 0 < len(out) < 252
     assert [r.t for r in out] == sorted(r.t for r in out)
+
+
+def test_adapters_table_gives_the_accepted_types():
+    from roughsense.io.bags import ADAPTERS
+    from roughsense.io.bags.adapters import msgtypes
+
+    assert {t: a.role for t, a in ADAPTERS.items()} == {
+        "sensor_msgs/msg/Imu": "imu",
+        "sensor_msgs/msg/PointCloud2": "cloud",
+        "tf2_msgs/msg/TFMessage": "tf",
+        "tf/msg/tfMessage": "tf",
+        "nav_msgs/msg/Odometry": "odom",
+        "geometry_msgs/msg/Twist": "twist",
+        "geometry_msgs/msg/TwistStamped": "twist",
+    }
+    assert msgtypes("twist") == ("geometry_msgs/msg/Twist", "geometry_msgs/msg/TwistStamped")
+    assert msgtypes("gps") == ()

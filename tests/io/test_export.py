@@ -242,3 +242,22 @@ def test_cli_export_ok_and_errors(tmp_path, capsys):
         assert main(argv) == 2
         err = capsys.readouterr().err.strip()
         assert err.count("\n") == 0 and err.startswith("error:") and msg in err
+
+
+# -- registry -----------------------------------------------------------------------------------
+def test_registry_names_formats_and_options(tmp_path):
+    from roughsense.errors import ArgumentError
+
+    assert list(E.FORMATS) == ["nav2", "occupancy-bag", "gridmap-bag", "csv", "parquet", "npz"]
+    assert all(name == f.name for name, f in E.FORMATS.items())
+    cm = make_costmap()
+    with pytest.raises(
+        ArgumentError, match="unknown export format 'shp' .expected one of nav2, occupancy-bag"
+    ):
+        E.export(cm, "shp", tmp_path / "x")
+    with pytest.raises(ArgumentError, match="export format 'csv' takes no option mode .options: known_only."):
+        E.export(cm, "csv", tmp_path / "x", mode="raw")
+    with pytest.raises(ArgumentError, match="unknown bag storage 'zip' .expected one of sqlite3, mcap."):
+        E.export(cm, "gridmap-bag", tmp_path / "x", storage="zip")
+    (p,) = E.export(cm, "csv", tmp_path / "known", known_only="v_imu")
+    assert p.name == "known.csv" and len(p.read_text().splitlines()) == 1 + 11  # header + the 11 IMU cells
