@@ -79,7 +79,7 @@ def status_classes(costmap: CostMap) -> np.ndarray:
     """:class:`StatusClass` of every cell (int8, ``[row, col]``)."""
     shape = costmap.geometry.shape
     cls = np.full(shape, StatusClass.UNKNOWN, np.int8)
-    base = costmap["v_pc"] if "v_pc" in costmap else None
+    base = costmap["v_pc"] if "v_pc" in costmap else None  # noqa: SIM401 - CostMap has no get()
     if "status" in costmap:
         st = costmap["status"]
         cls[np.isin(st, UNFIT)] = StatusClass.SPARSE

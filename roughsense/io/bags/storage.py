@@ -137,7 +137,7 @@ class BagInfo:
         lines.append(f"  {'topic':<{wt}}  {'type':<{wy}}  {'count':>8}  {'rate':>9}")
         for r in tab.itertuples():
             rate = f"{r.rate_hz:7.2f} Hz" if math.isfinite(r.rate_hz) else "        -"
-            lines.append(f"  {r.topic:<{wt}}  {str(r.type):<{wy}}  {r.count:>8}  {rate}")
+            lines.append(f"  {r.topic:<{wt}}  {r.type!s:<{wy}}  {r.count:>8}  {rate}")
         return "\n".join(lines)
 
 
