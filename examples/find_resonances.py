@@ -9,11 +9,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from roughsense.config import Config
-from roughsense.core.spectrum import bands_yaml, find_resonances
-from roughsense.core.vibration import demo_imu
-from roughsense.io.atomic import atomic_write_text
-from roughsense.viz.plots_imu import plot_spectra
+from roughsense import Config, atomic_write_text, bands_yaml, demo_imu, find_resonances, plot_spectra
 
 
 def main(argv=None) -> int:

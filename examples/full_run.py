@@ -9,14 +9,17 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from roughsense.app.demo import demo_config
-from roughsense.app.evaluate import evaluate_run
-from roughsense.app.pipeline import run_bag
-from roughsense.io.costmap_source import load_costmap_source
-from roughsense.io.export import write_nav2
-from roughsense.simulate.run import simulate_run, write_run
-from roughsense.viz.offscreen import render_png
-from roughsense.viz.scene import Scene
+from roughsense import (
+    Scene,
+    demo_config,
+    evaluate_run,
+    load_costmap_source,
+    render_png,
+    run_bag,
+    simulate_run,
+    write_nav2,
+    write_run,
+)
 
 
 def main(argv=None) -> int:

@@ -12,11 +12,15 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from roughsense.config import Config
-from roughsense.core.vibration import demo_imu, propose_imu_max, score_imu
-from roughsense.io.atomic import atomic_write_text
-from roughsense.io.imu_csv import load_imu_run
-from roughsense.viz.plots_imu import plot_imu_scores
+from roughsense import (
+    Config,
+    atomic_write_text,
+    demo_imu,
+    load_imu_run,
+    plot_imu_scores,
+    propose_imu_max,
+    score_imu,
+)
 
 
 def synthetic_csv(path: Path, seed: int = 0) -> Path:

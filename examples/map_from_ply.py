@@ -11,13 +11,8 @@ from pathlib import Path
 
 import numpy as np
 
-from roughsense.app.mapping import map_cloud
-from roughsense.config import Config
-from roughsense.io.clouds import write_cloud
-from roughsense.io.costmap_file import save_costmap
+from roughsense import Config, make_terrain, map_cloud, plot_costmap, save_costmap, write_cloud
 from roughsense.io.costmap_ply import write_costmap_ply
-from roughsense.simulate.terrain import make_terrain
-from roughsense.viz.maps import plot_costmap
 
 
 def synthetic_ply(path: Path, seed: int = 0, n_points: int = 150_000) -> Path:

@@ -11,9 +11,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from roughsense import load_costmap
-from roughsense.viz.offscreen import render_png
-from roughsense.viz.scene import Scene
+from roughsense import Scene, load_costmap, render_png
 
 
 def main(argv=None) -> int:
