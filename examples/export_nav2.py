@@ -13,8 +13,16 @@ from pathlib import Path
 
 import numpy as np
 
-from roughsense import load_costmap
-from roughsense.io import export
+from roughsense import (
+    layer_costs,
+    load_costmap,
+    map_cloud,
+    read_nav2,
+    write_gridmap_bag,
+    write_nav2,
+    write_occupancy_bag,
+    write_table,
+)
 
 
 def main(argv=None) -> int:
@@ -30,21 +38,19 @@ def main(argv=None) -> int:
         sys.path.insert(0, str(Path(__file__).resolve().parent))
         from map_from_ply import synthetic_ply
 
-        from roughsense.app.mapping import map_cloud
-
         cm = map_cloud(synthetic_ply(out / "site.ply", n_points=60_000)).costmap
     layer = a.layer or cm.default_layer()
-    files = export.write_nav2(cm, out / "nav2" / "site", layer)  # mode raw: pixel = cost
-    grid = export.read_nav2(files.yaml)  # what Nav2's map_server loads
-    cost, _, _ = export.layer_costs(cm, layer)
+    files = write_nav2(cm, out / "nav2" / "site", layer)  # mode raw: pixel = cost
+    grid = read_nav2(files.yaml)  # what Nav2's map_server loads
+    cost, _, _ = layer_costs(cm, layer)
     same = np.array_equal(grid.data, cost)
     print(
         f"Nav2: {files.yaml} + {files.image.name}: {grid.data.shape[1]} x {grid.data.shape[0]} cells, "
         f"origin {grid.origin[:2]}, resolution {grid.resolution} m; loads back the same costs: {same}"
     )
-    print("wrote", export.write_occupancy_bag(cm, out / "occupancy_bag", overwrite=True))
-    print("wrote", export.write_gridmap_bag(cm, out / "gridmap_bag", overwrite=True))
-    print("wrote", export.write_table(cm, out / "cells.csv", known_only=layer))
+    print("wrote", write_occupancy_bag(cm, out / "occupancy_bag", overwrite=True))
+    print("wrote", write_gridmap_bag(cm, out / "gridmap_bag", overwrite=True))
+    print("wrote", write_table(cm, out / "cells.csv", known_only=layer))
     return 0 if same else 1
 
 

@@ -11,8 +11,15 @@ from pathlib import Path
 
 import numpy as np
 
-from roughsense import Config, make_terrain, map_cloud, plot_costmap, save_costmap, write_cloud
-from roughsense.io.costmap_ply import write_costmap_ply
+from roughsense import (
+    Config,
+    make_terrain,
+    map_cloud,
+    plot_costmap,
+    save_costmap,
+    write_cloud,
+    write_costmap_ply,
+)
 
 
 def synthetic_ply(path: Path, seed: int = 0, n_points: int = 150_000) -> Path:

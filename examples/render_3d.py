@@ -11,7 +11,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from roughsense import Scene, load_costmap, render_png
+from roughsense import Scene, load_costmap, map_cloud, read_cloud, render_png
 
 
 def main(argv=None) -> int:
@@ -29,16 +29,12 @@ def main(argv=None) -> int:
         sys.path.insert(0, str(Path(__file__).resolve().parent))
         from map_from_ply import synthetic_ply
 
-        from roughsense.app.mapping import map_cloud
-
         cloud = synthetic_ply(out / "site.ply", n_points=60_000)
         cm = map_cloud(cloud).costmap
     scene = Scene(cm, a.layer or "")
     print("wrote", render_png(scene, out / "oblique.png", 960, 600, camera="oblique"))
     print("wrote", render_png(scene, out / "top.png", 960, 600, camera="top"))
     if cloud:
-        from roughsense.io.clouds import read_cloud
-
         print(
             "wrote",
             render_png(Scene(cm, a.layer or "", cloud=read_cloud(cloud).points), out / "cloud.png", 960, 600),
