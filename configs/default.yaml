@@ -84,3 +84,28 @@ estimator:  # When an update runs and what it observes.
   min_samples: 20  # [samples] a cell is observed only from at least this many IMU samples taken while moving
   min_speed: 0.02  # [m/s] samples taken slower than this are not used for observation
   log_radius: 12  # [cells] predictions of cells up to this many cells away are logged at each update
+
+correction:  # Which correction is published as V_corrected, and the parts of the RoughSense model.
+  model: roughsense  # [-] published correction: pc (V_pc alone), paper (alpha V_pc + beta), footprint, regression, kriging, full, or roughsense (self-checked choice among all of them) (one of: pc, paper, footprint, regression, kriging, full, roughsense)
+  footprint: true  # [-] footprint part: V_pc aggregated under the rover's wheels
+  wheelbase: 0.3  # [m] distance between front and rear wheel axles (Leo Rover)
+  track: 0.36  # [m] distance between left and right wheels (Leo Rover)
+  regression: true  # [-] regression part: RLS on several regressors
+  regressors: [v_pc, fp_mean, fp_max]  # [-] regressors of the regression part (plus an intercept): v_pc, fp_mean, fp_max, slope, speed
+  coef_bounds: [-5.0, 5.0]  # [-] regression coefficients are clipped to [low, high]
+  forgetting: 0.995  # [-] forgetting factor of the footprint and regression RLS
+  robust: gate  # [-] outliers in the footprint and regression RLS: gate (skip, like the paper's RLS), huber (clip the residual at huber * expected std) or none (one of: gate, huber, none)
+  huber: 3.0  # [sigma] residual clip of robust: huber, in expected residual std
+  kriging: true  # [-] spatial part: residuals of observed cells kriged to nearby cells
+  kriging_points: 48  # [cells] at most this many observed cells (nearest the rover) condition the kriging
+  kriging_refit: 20  # [updates] the residual variogram (length scale, variance, nugget) is refitted this often
+  kriging_max_lag: 3.0  # [m] largest distance of the empirical variogram
+  length_scale0: 1.0  # [m] kriging length scale until the variogram has enough pairs
+  selfcheck: true  # [-] self-check: publish per distance band the model with the lowest discounted error
+  band_edges: [1.0, 2.0]  # [m] self-check distance bands (rover to cell centre) are split at these distances
+  discount: 0.98  # [-] self-check: weight of the past per scored observation (memory 1/(1-discount))
+  min_scored: 10.0  # [predictions] self-check: a band keeps V_pc alone until this many (discounted) predictions in it were scored
+  significance: 0.0  # [sigma] self-check: a model replaces V_pc alone only where its paired error difference to V_pc is below zero by this many standard errors (0: no test)
+  margin: 0.0  # [-] self-check: a model replaces V_pc alone only if its error is lower by this fraction
+  blend: true  # [-] self-check: exponential-weights blend of the models instead of the single best
+  blend_rate: 20.0  # [1/score] self-check blend: weights exp(-rate * mean error)

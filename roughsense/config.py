@@ -358,6 +358,128 @@ class EstimatorConfig:
     )
 
 
+#: correction models (codes of the ``model`` layer); ``roughsense.core.models`` defines them
+CORRECTION_MODELS = ("pc", "paper", "footprint", "regression", "kriging", "full", "roughsense")
+REGRESSORS = ("v_pc", "fp_mean", "fp_max", "slope", "speed")
+
+
+def _regressors(v):
+    if not isinstance(v, (list, tuple)) or not v or any(r not in REGRESSORS for r in v):
+        return f"must be a non-empty list of {', '.join(REGRESSORS)} (the intercept is always included)"
+    if len(set(v)) != len(v):
+        return "lists a regressor twice"
+    return None
+
+
+def _edges(v):
+    if not isinstance(v, (list, tuple)) or not all(_is_num(x) and x > 0 for x in v):
+        return "must be a list of distances > 0 [m], e.g. [1.0, 2.0]"
+    if list(v) != sorted(v) or len(set(v)) != len(v):
+        return "must be strictly increasing"
+    return None
+
+
+@dataclass(frozen=True)
+class CorrectionConfig:
+    """Which correction is published as V_corrected, and the parts of the RoughSense model.
+
+    ``model: paper`` is the paper's global line (``rls`` section); ``roughsense`` (default) runs
+    every part below side by side and publishes, per distance band, the one with the lowest
+    discounted error so far (the self-check), starting from V_pc alone."""
+
+    model: str = setting(
+        "roughsense",
+        "-",
+        "published correction: pc (V_pc alone), paper (alpha V_pc + beta), footprint, regression, "
+        "kriging, full, or roughsense (self-checked choice among all of them)",
+        choices=CORRECTION_MODELS,
+    )
+    footprint: bool = setting(True, "-", "footprint part: V_pc aggregated under the rover's wheels")
+    wheelbase: float = setting(0.30, "m", "distance between front and rear wheel axles (Leo Rover)", positive)
+    track: float = setting(0.36, "m", "distance between left and right wheels (Leo Rover)", positive)
+    regression: bool = setting(True, "-", "regression part: RLS on several regressors")
+    regressors: list = setting(
+        ["v_pc", "fp_mean", "fp_max"],
+        "-",
+        "regressors of the regression part (plus an intercept): v_pc, fp_mean, fp_max, slope, speed",
+        _regressors,
+    )
+    coef_bounds: list = setting(
+        [-5.0, 5.0], "-", "regression coefficients are clipped to [low, high]", bounds
+    )
+    forgetting: float = setting(
+        0.995,
+        "-",
+        "forgetting factor of the footprint and regression RLS",
+        lambda v: None if _is_num(v) and 0 < v <= 1 else "must be a number in (0, 1]",
+    )
+    robust: str = setting(
+        "gate",
+        "-",
+        "outliers in the footprint and regression RLS: gate (skip, like the paper's RLS), huber "
+        "(clip the residual at huber * expected std) or none",
+        choices=("gate", "huber", "none"),
+    )
+    huber: float = setting(3.0, "sigma", "residual clip of robust: huber, in expected residual std", positive)
+    kriging: bool = setting(True, "-", "spatial part: residuals of observed cells kriged to nearby cells")
+    kriging_points: int = setting(
+        48,
+        "cells",
+        "at most this many observed cells (nearest the rover) condition the kriging",
+        int_at_least(2),
+    )
+    kriging_refit: int = setting(
+        20,
+        "updates",
+        "the residual variogram (length scale, variance, nugget) is refitted this often",
+        int_at_least(1),
+    )
+    kriging_max_lag: float = setting(3.0, "m", "largest distance of the empirical variogram", positive)
+    length_scale0: float = setting(
+        1.0, "m", "kriging length scale until the variogram has enough pairs", positive
+    )
+    selfcheck: bool = setting(
+        True, "-", "self-check: publish per distance band the model with the lowest discounted error"
+    )
+    band_edges: list = setting(
+        [1.0, 2.0],
+        "m",
+        "self-check distance bands (rover to cell centre) are split at these distances",
+        _edges,
+    )
+    discount: float = setting(
+        0.98,
+        "-",
+        "self-check: weight of the past per scored observation (memory 1/(1-discount))",
+        lambda v: None if _is_num(v) and 0 < v <= 1 else "must be a number in (0, 1]",
+    )
+    min_scored: float = setting(
+        10.0,
+        "predictions",
+        "self-check: a band keeps V_pc alone until this many (discounted) predictions in it were scored",
+        non_negative,
+    )
+    significance: float = setting(
+        0.0,
+        "sigma",
+        "self-check: a model replaces V_pc alone only where its paired error difference to V_pc is "
+        "below zero by this many standard errors (0: no test)",
+        non_negative,
+    )
+    margin: float = setting(
+        0.0,
+        "-",
+        "self-check: a model replaces V_pc alone only if its error is lower by this fraction",
+        fraction,
+    )
+    blend: bool = setting(
+        True, "-", "self-check: exponential-weights blend of the models instead of the single best"
+    )
+    blend_rate: float = setting(
+        20.0, "1/score", "self-check blend: weights exp(-rate * mean error)", positive
+    )
+
+
 @dataclass(frozen=True)
 class Config:
     """All settings. ``Config()`` is the paper's defaults."""
@@ -369,6 +491,7 @@ class Config:
     rls: RlsConfig = field(default_factory=RlsConfig)
     bag: BagConfig = field(default_factory=BagConfig)
     estimator: EstimatorConfig = field(default_factory=EstimatorConfig)
+    correction: CorrectionConfig = field(default_factory=CorrectionConfig)
 
     def __post_init__(self):
         for sec in fields(self):

@@ -80,8 +80,11 @@ def run_one(
     fmt: str = "ros2",
     progress: bool | None = None,
     log=print,
+    calibrated: bool = False,
 ) -> dict:
-    """Simulate, write, find the notch, replay, evaluate one run; returns its summary row."""
+    """Simulate, write, find the notch, replay, evaluate one run; returns its summary row (with
+    ``models``: one row per correction model and setting; ``calibrated`` also replays the bag
+    with the normalisation maxima `roughsense calibrate` proposes from this run)."""
     from roughsense.app.evaluate import evaluate_run
     from roughsense.app.pipeline import run_bag
     from roughsense.core.spectrum import find_resonances
@@ -125,6 +128,20 @@ def run_one(
             title=f"{terrain} {speed:g} m/s",
             path=d / rf.VPC_VS_TRUTH_PNG,
         )
+    model_rows = _model_rows(ev, terrain, speed, seed, "uncalibrated")
+    if calibrated:
+        from roughsense.app.calibrate import propose_maxima
+
+        cal = propose_maxima(res.costmap)
+        cal_cfg = run_cfg.replace(**cal.overrides())
+        log(
+            f"[{terrain} {speed:g} m/s] replaying with calibrated maxima pc_max = {cal.pc_max:.4f} m, "
+            f"imu_max = {cal.imu_max:.3f} 1/s ..."
+        )
+        run_bag(paths["bag"], cal_cfg, outdir=d / "run_calibrated", progress=progress)
+        ev_cal = evaluate_run(d / "run_calibrated", label=f"{terrain} {speed:g} m/s calibrated")
+        ev_cal.write(d / "run_calibrated")
+        model_rows += _model_rows(ev_cal, terrain, speed, seed, "calibrated")
     o = ev.overall
     tim = ev.timing.set_index("block")["mean_us"]
     marks = dict(zip(ev.bands["band"], ev.bands["mark"]))
@@ -155,6 +172,9 @@ def run_one(
         "sim_s": t_sim,
         "pipeline_s": t_run,
         "outdir": str(d),
+        "cov68": ev.coverage.get("cov68", np.nan),
+        "cov95": ev.coverage.get("cov95", np.nan),
+        "models": model_rows,
     }
     log(
         f"[{terrain} {speed:g} m/s] mean error V_pc {row['e_pc']:.3f} -> V_corrected {row['e_corrected']:.3f} "
@@ -163,15 +183,26 @@ def run_one(
     return row
 
 
+def _model_rows(ev, terrain: str, speed: float, seed: int, setting: str) -> list[dict]:
+    rows = []
+    for r in ev.models.to_dict(orient="records"):
+        rows.append({"terrain": terrain, "speed_ms": speed, "seed": seed, "setting": setting, **r})
+    if rows:
+        rows[-1]["cov68"] = ev.coverage.get("cov68", np.nan)
+        rows[-1]["cov95"] = ev.coverage.get("cov95", np.nan)
+    return rows
+
+
 def run_demo(
     outdir: str | os.PathLike = "roughsense-demo",
     terrains=("lunalab",),
     speeds=(0.3,),
-    seed: int = 0,
+    seed: int | list[int] = 0,
     cfg: Config | None = None,
     fmt: str = "ros2",
     progress: bool | None = None,
     log=print,
+    calibrated: bool = False,
 ) -> DemoResult:
     """Run the demo for every terrain x speed; write ``summary.csv``, ``summary.md`` and figures."""
     from roughsense.app.evaluate import evaluate_run
@@ -181,15 +212,21 @@ def run_demo(
     out = Path(outdir)
     out.mkdir(parents=True, exist_ok=True)
     rows, curves = [], {}
-    for terrain in terrains:
-        for speed in speeds:
-            d = out / f"{terrain}_{speed:g}ms"
-            rows.append(run_one(d, terrain, float(speed), seed, cfg, fmt, progress, log))
-            curves[f"{terrain} {speed:g} m/s"] = evaluate_run(d / rf.DEMO_RUN).by_distance
+    seeds = [seed] if isinstance(seed, int) else list(seed)
+    for sd in seeds:
+        for terrain in terrains:
+            for speed in speeds:
+                d = out / (f"{terrain}_{speed:g}ms" + (f"_seed{sd}" if sd != 0 else ""))
+                rows.append(run_one(d, terrain, float(speed), sd, cfg, fmt, progress, log, calibrated))
+                curves[f"{terrain} {speed:g} m/s" + (f" seed {sd}" if sd else "")] = evaluate_run(
+                    d / rf.DEMO_RUN
+                ).by_distance
+    models = pd.DataFrame([m for r in rows for m in r.pop("models")])
     table = pd.DataFrame(rows)
     res = DemoResult(out, table)
     res.written.append(atomic_write_text(out / rf.DEMO_SUMMARY_CSV, table.to_csv(index=False)))
-    res.written.append(atomic_write_text(out / rf.DEMO_SUMMARY_MD, summary_markdown(table)))
+    res.written.append(atomic_write_text(out / rf.DEMO_SUMMARY_MODELS_CSV, models.to_csv(index=False)))
+    res.written.append(atomic_write_text(out / rf.DEMO_SUMMARY_MD, summary_markdown(table, models)))
     res.written.append(
         atomic_write_text(out / rf.DEMO_SUMMARY_JSON, json.dumps(to_jsonable(rows), indent=2, default=str))
     )
@@ -197,7 +234,7 @@ def run_demo(
     return res
 
 
-def summary_markdown(table: pd.DataFrame) -> str:
+def summary_markdown(table: pd.DataFrame, models: pd.DataFrame | None = None) -> str:
     lines = [
         "| terrain | speed [m/s] | updates | mean e_pc | mean e_corrected | improvement | bands (short/med/long) "
         "| Spearman V_pc vs true roughness | alpha | beta | paper (e_pc -> e_corr, impr.) |",
@@ -211,7 +248,47 @@ def summary_markdown(table: pd.DataFrame) -> str:
             f"{r.improvement_pct:+.0f} % | {r.short} / {r.medium} / {r.long} | {r.spearman_vpc_true:.2f} | "
             f"{r.alpha:.2f} | {r.beta:.2f} | {ref} |"
         )
-    return (
+    text = (
         "\n".join(lines) + "\n\nBand marks: paired Wilcoxon signed-rank test of e_pc vs e_corrected "
         "(*** p<0.001, ** p<0.01, * p<0.05, n.s. not significant).\n"
     )
+    if models is not None and len(models):
+        text += "\n" + models_markdown(models)
+    return text
+
+
+def models_markdown(models: pd.DataFrame) -> str:
+    """Every correction model side by side, one row per run and setting: improvement of the mean
+    error over V_pc [%] per model; for the published V_corrected its band marks, Spearman, the
+    error after the best affine map in hindsight, and the 68 / 95 % interval coverage."""
+    side = [m for m in ("paper", "footprint", "regression", "kriging", "full") if m in set(models["model"])]
+    out = []
+    for setting, grp in models.groupby("setting", sort=False):
+        out.append(f"### {setting} maxima\n")
+        head = (
+            "| run | seed | e_pc | "
+            + " | ".join(side)
+            + " | **published** | bands (s/m/l) | Spearman pc → pub | affine err pc → pub | cov 68/95 |"
+        )
+        out += [head, "|" + "---|" * (len(side) + 8)]
+        for (terrain, speed, seed), g in grp.groupby(["terrain", "speed_ms", "seed"], sort=False):
+            m = g.set_index("model")
+            if "corrected" not in m.index:
+                continue
+            pub = m.loc["corrected"]
+            cells = [f"{m.loc[k, 'improvement_pct']:+.0f} %" if k in m.index else "" for k in side]
+            out.append(
+                f"| {terrain} {speed:g} m/s | {seed} | {m.loc['pc', 'e_mean']:.3f} | "
+                + " | ".join(cells)
+                + f" | **{pub['improvement_pct']:+.0f} %** | {pub['short']} / {pub['medium']} / {pub['long']} | "
+                f"{m.loc['pc', 'spearman']:.2f} → {pub['spearman']:.2f} | "
+                f"{m.loc['pc', 'e_affine']:.3f} → {pub['e_affine']:.3f} | "
+                f"{pub.get('cov68', np.nan):.2f} / {pub.get('cov95', np.nan):.2f} |"
+            )
+        out.append("")
+    out.append(
+        "Improvement: of the mean absolute error over V_pc alone, pooled over every (update, shift) "
+        "pair. Bands: Wilcoxon of e_pc vs the published error. cov: fraction of observations inside "
+        "V_corrected ± v_std (68 %) and ± 1.96 v_std (95 %).\n"
+    )
+    return "\n".join(out)

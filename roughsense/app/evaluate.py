@@ -34,6 +34,16 @@ from roughsense.io import runfolder as rf
 BANDS = ("short", "medium", "long")
 
 
+#: model columns of the prediction log besides v_pc / v_corrected (absent ones are skipped)
+MODEL_COLUMNS = ("v_paper", "v_footprint", "v_regression", "v_kriging", "v_full")
+
+
+def model_names(pairs: pd.DataFrame) -> list[str]:
+    """Models evaluated in ``pairs``: 'pc', then each side-by-side model, then 'corrected' (published)."""
+    side = [c[2:] for c in MODEL_COLUMNS if f"e_{c[2:]}" in pairs.columns]
+    return ["pc", *side, "corrected"]
+
+
 def pair_errors(
     updates: pd.DataFrame,
     predictions: pd.DataFrame,
@@ -42,10 +52,13 @@ def pair_errors(
     min_shift: int = 1,
 ) -> pd.DataFrame:
     """One row per (update u, shift s) whose target cell was predicted at u and observed later:
-    columns update, shift, distance, kx, ky, v_pc, v_corrected, v_imu, e_pc, e_corrected."""
+    columns update, shift, distance, kx, ky, v_pc, v_corrected, v_imu, e_pc, e_corrected, and for
+    each other model column of the log (v_paper, v_footprint, ...) its value and error e_<model>;
+    v_std and model when logged."""
     cols = ["update", "shift", "distance", "kx", "ky", "v_pc", "v_corrected", "v_imu", "e_pc", "e_corrected"]
+    extra = [c for c in (*MODEL_COLUMNS, "v_std", "model") if predictions is not None and c in predictions]
     if updates is None or len(updates) == 0 or predictions is None or len(predictions) == 0:
-        return pd.DataFrame(columns=cols)
+        return pd.DataFrame(columns=cols + extra)
     upd = updates.sort_values("index").reset_index(drop=True)
     idx = upd["index"].to_numpy()
     if not np.array_equal(idx, np.arange(idx.size)):
@@ -72,35 +85,37 @@ def pair_errors(
                 )
             )
     if not rows:
-        return pd.DataFrame(columns=cols)
+        return pd.DataFrame(columns=cols + extra)
     want = pd.concat(rows, ignore_index=True)
-    pred = predictions[["update", "kx", "ky", "v_pc", "v_corrected"]]
+    pred = predictions[["update", "kx", "ky", "v_pc", "v_corrected", *extra]]
     m = want.merge(pred, on=["update", "kx", "ky"], how="inner")
     m = m[np.isfinite(m["v_pc"]) & np.isfinite(m["v_corrected"])].copy()
     m["distance"] = m["shift"] * float(resolution)
     m["e_pc"] = (m["v_pc"] - m["v_imu"]).abs()
     m["e_corrected"] = (m["v_corrected"] - m["v_imu"]).abs()
-    return m[cols].sort_values(["shift", "update"]).reset_index(drop=True)
+    errs = []
+    for c in MODEL_COLUMNS:
+        if c in m:
+            m[f"e_{c[2:]}"] = (m[c] - m["v_imu"]).abs()
+            errs.append(f"e_{c[2:]}")
+    return m[cols + extra + errs].sort_values(["shift", "update"]).reset_index(drop=True)
 
 
 def error_by_distance(pairs: pd.DataFrame) -> pd.DataFrame:
-    """Mean and standard error of e_pc and e_corrected per shift / distance."""
+    """Mean and standard error of every model's error per shift / distance (columns
+    e_<model>_mean, e_<model>_sem, with e_pc and e_corrected always present)."""
+    names = model_names(pairs) if len(pairs) else ["pc", "corrected"]
+    base = ["shift", "distance", "n"] + [f"e_{m}_{k}" for m in names for k in ("mean", "sem")]
     if len(pairs) == 0:
-        return pd.DataFrame(
-            columns=["shift", "distance", "n", "e_pc_mean", "e_pc_sem", "e_corrected_mean", "e_corrected_sem"]
-        )
+        return pd.DataFrame(columns=base)
     g = pairs.groupby(["shift", "distance"])
-    out = g.agg(
-        n=("e_pc", "size"),
-        e_pc_mean=("e_pc", "mean"),
-        e_pc_std=("e_pc", "std"),
-        e_corrected_mean=("e_corrected", "mean"),
-        e_corrected_std=("e_corrected", "std"),
-    ).reset_index()
-    sq = np.sqrt(out["n"].clip(lower=1))
-    out["e_pc_sem"] = (out.pop("e_pc_std") / sq).fillna(0.0)
-    out["e_corrected_sem"] = (out.pop("e_corrected_std") / sq).fillna(0.0)
-    return out
+    out = g.size().rename("n").reset_index()
+    sq = np.sqrt(out["n"].clip(lower=1)).to_numpy()
+    for m in names:
+        agg = g[f"e_{m}"].agg(["mean", "std"]).reset_index(drop=True)
+        out[f"e_{m}_mean"] = agg["mean"].to_numpy()
+        out[f"e_{m}_sem"] = np.nan_to_num(agg["std"].to_numpy() / sq, nan=0.0)
+    return out[base]
 
 
 def band_edges(max_shift: int, edges: tuple[float, float] | None = None) -> tuple[float, float]:
@@ -116,9 +131,13 @@ def significance_mark(p: float) -> str:
     return "***" if p < 1e-3 else "**" if p < 1e-2 else "*" if p < 0.05 else "n.s."
 
 
-def band_tests(pairs: pd.DataFrame, edges: tuple[float, float] | None = None) -> pd.DataFrame:
-    """Per distance band: n, means, medians, and the paired Wilcoxon signed-rank test (two-sided;
-    a significant band where the corrected error is the larger is marked "(worse)")."""
+def band_tests(
+    pairs: pd.DataFrame, edges: tuple[float, float] | None = None, model: str = "corrected"
+) -> pd.DataFrame:
+    """Per distance band: n, means, medians, and the paired Wilcoxon signed-rank test (two-sided)
+    of e_pc against the model's error (``model``: 'corrected' = the published V_corrected, or a
+    side-by-side model such as 'paper'); a significant band where the model's error is the larger
+    is marked "(worse)". The columns keep the names e_corrected_* for any model."""
     from scipy.stats import wilcoxon
 
     rows = []
@@ -149,7 +168,7 @@ def band_tests(pairs: pd.DataFrame, edges: tuple[float, float] | None = None) ->
             if name != "short"
             else pairs[pairs["shift"] <= b]
         )
-        e1, e2 = sel["e_pc"].to_numpy(), sel["e_corrected"].to_numpy()
+        e1, e2 = sel["e_pc"].to_numpy(), sel[f"e_{model}"].to_numpy()
         stat = p = np.nan
         if e1.size >= 2 and np.any(e1 != e2):
             r = wilcoxon(e1, e2)
@@ -189,6 +208,92 @@ def overall(pairs: pd.DataFrame) -> dict:
     }
 
 
+MODEL_LABELS = {
+    "pc": "V_pc alone",
+    "paper": "paper (alpha V_pc + beta)",
+    "footprint": "footprint line",
+    "regression": "regression",
+    "kriging": "paper + kriging",
+    "full": "regression + kriging",
+    "corrected": "published V_corrected",
+}
+
+
+def hindsight_affine_error(pred: np.ndarray, obs: np.ndarray) -> float:
+    """Mean absolute error after the best affine map ``a pred + b`` (least squares, fitted in
+    hindsight on the same pairs, clipped to [0, 1]): a calibration-free score of a model."""
+    pred = np.asarray(pred, float)
+    obs = np.asarray(obs, float)
+    if pred.size < 3:
+        return np.nan
+    A = np.c_[pred, np.ones_like(pred)]
+    (a, b), *_ = np.linalg.lstsq(A, obs, rcond=None)
+    return float(np.mean(np.abs(np.clip(a * pred + b, 0.0, 1.0) - obs)))
+
+
+def model_table(pairs: pd.DataFrame, edges: tuple[float, float] | None = None) -> pd.DataFrame:
+    """One row per model: mean error ± standard error, improvement over V_pc [%], the Wilcoxon
+    mark of each band against V_pc, Spearman correlation of prediction with observation, and the
+    mean error after the best affine map fitted in hindsight (ranking vs scale errors)."""
+    from scipy.stats import spearmanr
+
+    rows = []
+    if len(pairs) == 0:
+        return pd.DataFrame(columns=["model", "label", "n", "e_mean", "e_sem", "improvement_pct"])
+    e_pc = float(pairs["e_pc"].mean())
+    aff_pc = hindsight_affine_error(pairs["v_pc"], pairs["v_imu"])
+    for m in model_names(pairs):
+        col = "v_pc" if m == "pc" else f"v_{m}" if m != "corrected" else "v_corrected"
+        e = pairs[f"e_{m}"].to_numpy(float)
+        pred = pairs[col].to_numpy(float)
+        ok = np.isfinite(e)
+        row = {
+            "model": m,
+            "label": MODEL_LABELS.get(m, m),
+            "n": int(ok.sum()),
+            "e_mean": float(e[ok].mean()) if ok.any() else np.nan,
+            "e_sem": float(e[ok].std(ddof=1) / np.sqrt(ok.sum())) if ok.sum() > 1 else np.nan,
+        }
+        row["improvement_pct"] = 100.0 * (e_pc - row["e_mean"]) / e_pc if e_pc > 0 else np.nan
+        if m != "pc":
+            bt = band_tests(pairs, edges, m)
+            for r in bt.itertuples():
+                row[r.band] = r.mark
+                row[f"p_{r.band}"] = r.p_value
+                row[f"improvement_{r.band}_pct"] = r.improvement_pct
+        else:
+            for b in BANDS:
+                row[b] = "-"
+        obs = pairs["v_imu"].to_numpy(float)
+        okp = ok & np.isfinite(pred)
+        sp = spearmanr(pred[okp], obs[okp]).statistic if okp.sum() > 2 and np.ptp(pred[okp]) > 0 else np.nan
+        row["spearman"] = float(sp)
+        row["e_affine"] = hindsight_affine_error(pred[okp], obs[okp])
+        row["improvement_affine_pct"] = (
+            100.0 * (aff_pc - row["e_affine"]) / aff_pc if aff_pc and np.isfinite(aff_pc) else np.nan
+        )
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def coverage(pairs: pd.DataFrame) -> dict:
+    """How often the observation falls inside the published 68 % / 95 % intervals
+    (``v_corrected ± v_std`` and ``± 1.96 v_std``)."""
+    if len(pairs) == 0 or "v_std" not in pairs:
+        return {"n": 0, "cov68": np.nan, "cov95": np.nan}
+    s = pairs["v_std"].to_numpy(float)
+    e = pairs["e_corrected"].to_numpy(float)
+    ok = np.isfinite(s) & np.isfinite(e)
+    if not ok.any():
+        return {"n": 0, "cov68": np.nan, "cov95": np.nan}
+    return {
+        "n": int(ok.sum()),
+        "cov68": float(np.mean(e[ok] <= s[ok])),
+        "cov95": float(np.mean(e[ok] <= 1.96 * s[ok])),
+        "median_std": float(np.median(s[ok])),
+    }
+
+
 def timing_summary(updates: pd.DataFrame) -> pd.DataFrame:
     """Per-block time per update [us], mean and std (the paper's Table I), from the update log."""
     rows = []
@@ -220,11 +325,19 @@ class Evaluation:
     timing: pd.DataFrame
     label: str = ""
     meta: dict = field(default_factory=dict)
+    models: pd.DataFrame = field(default_factory=pd.DataFrame)
+    coverage: dict = field(default_factory=dict)
 
     def plot_error_vs_distance(self, path=None, ax=None):
         from roughsense.viz.plots_eval import plot_error_vs_distance
 
         return plot_error_vs_distance({self.label or "run": self.by_distance}, path=path, ax=ax)
+
+    def plot_models(self, path=None):
+        """Every model's mean error against distance (shaded SEM) and its band marks."""
+        from roughsense.viz.plots_eval import plot_models
+
+        return plot_models(self.by_distance, self.models, title=self.label, path=path)
 
     def plot_bands(self, path=None):
         from roughsense.viz.plots_eval import plot_bands
@@ -236,6 +349,8 @@ class Evaluation:
             "label": self.label,
             "overall": self.overall,
             "bands": self.bands.to_dict(orient="records"),
+            "models": self.models.to_dict(orient="records"),
+            "coverage": self.coverage,
             "timing": self.timing.to_dict(orient="records"),
             **self.meta,
         }
@@ -251,6 +366,7 @@ class Evaluation:
             ("pairs", self.pairs),
             ("error_vs_distance", self.by_distance),
             ("bands", self.bands),
+            ("models", self.models),
             ("timing", self.timing),
         ):
             p = out / rf.eval_file(f"{name}.csv", prefix)
@@ -262,6 +378,8 @@ class Evaluation:
         if len(self.pairs):
             w.append(self.plot_error_vs_distance(out / rf.eval_file("error_vs_distance.png", prefix)))
             w.append(self.plot_bands(out / rf.eval_file("bands.png", prefix)))
+            if len(self.models) > 2:
+                w.append(self.plot_models(out / rf.eval_file("models.png", prefix)))
         return w
 
 
@@ -282,6 +400,8 @@ def evaluate(
         overall(pairs),
         timing_summary(updates),
         label,
+        models=model_table(pairs, edges),
+        coverage=coverage(pairs),
     )
 
 

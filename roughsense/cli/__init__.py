@@ -12,9 +12,16 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 import warnings
 from collections.abc import Iterator, Sequence
+
+# The per-update arrays are small (a window of a few hundred cells, a 48 x 48 kriging system):
+# a multi-threaded BLAS only spin-waits on them, and on a loaded 2-core machine that multiplies
+# the correction's latency by ten. The command line runs BLAS single-threaded unless told otherwise.
+for _var in ("OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
 
 COMMANDS: dict[str, str] = {
     "map": "roughsense.cli.map_cmd",

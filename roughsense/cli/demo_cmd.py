@@ -30,7 +30,18 @@ def add_arguments(p):
         metavar="V",
         help="commanded speed(s) [m/s] (paper: 0.1 0.3 0.5)",
     )
-    p.add_argument("--seed", type=int, default=0, help="simulation seed")
+    p.add_argument(
+        "--seed",
+        type=int,
+        nargs="+",
+        default=[0],
+        help="simulation seed(s) (0: the development runs; 11 12 13: the held-out seeds of docs/EVALUATION.md)",
+    )
+    p.add_argument(
+        "--calibrated",
+        action="store_true",
+        help="also replay every run with the maxima `roughsense calibrate` proposes from it",
+    )
     p.add_argument(
         "--config", metavar="FILE", help="config file of overrides (default: the package defaults)"
     )
@@ -48,7 +59,7 @@ def run(args) -> int:
 
     terrains = TERRAINS if args.terrain == "all" else (args.terrain,)
     cfg = demo_config(args.config)
-    res = run_demo(args.output, terrains, args.speed, args.seed, cfg, args.format)
+    res = run_demo(args.output, terrains, args.speed, args.seed, cfg, args.format, calibrated=args.calibrated)
     out = Path(args.output)
     print()
     print((out / rf.DEMO_SUMMARY_MD).read_text())

@@ -5,12 +5,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from roughsense.viz.figures import _mpl, save_figure
+from roughsense.viz.figures import pyplot, save_figure
 
 
 def plot_error_vs_distance(runs: dict, path=None, ax=None):
     """``runs``: {label: error_by_distance table}. Solid e_pc, dashed e_corrected, shaded SEM."""
-    plt = _mpl()
+    plt = pyplot()
     own = ax is None
     many = len(runs) > 3
     if own:
@@ -47,7 +47,7 @@ def plot_error_vs_distance(runs: dict, path=None, ax=None):
 
 def plot_bands(runs: dict, path=None):
     """``runs``: {label: (pairs, bands)}. Box plots of e_pc / e_corrected per band, marks above."""
-    plt = _mpl()
+    plt = pyplot()
     n = len(runs)
     fig, axes = plt.subplots(1, n, figsize=(max(5.0, 4.6 * n), 4.2), squeeze=False)
     for ax, (label, (pairs, bands)) in zip(axes[0], runs.items()):
@@ -103,7 +103,7 @@ def plot_bands(runs: dict, path=None):
 
 def plot_truth_agreement(est, true, spearman: float, title: str = "", path=None):
     """Scatter of the estimated V_pc_hat against the simulator's true cell roughness."""
-    plt = _mpl()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(4.8, 4.4))
     ax.plot(np.asarray(true) * 100, np.asarray(est) * 100, ".", ms=3, alpha=0.5)
     hi = float(np.nanpercentile(np.r_[est, true], 99.5)) * 100
@@ -115,6 +115,75 @@ def plot_truth_agreement(est, true, spearman: float, title: str = "", path=None)
     ax.set_title(f"{title}\nSpearman rho = {spearman:.2f}, {len(est)} cells near the path", fontsize=9)
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
+    fig.tight_layout()
+    if path is None:
+        return fig
+    return save_figure(fig, path)
+
+
+#: line styles of the models in the side-by-side figure
+MODEL_STYLES = {
+    "pc": ("#4c4c4c", "-"),
+    "paper": ("#dd8452", "--"),
+    "footprint": ("#55a868", ":"),
+    "regression": ("#8172b3", "-."),
+    "kriging": ("#937860", ":"),
+    "full": ("#64b5cd", "-."),
+    "corrected": ("#c44e52", "-"),
+}
+
+
+def plot_models(by_distance, models, title: str = "", path=None):
+    """Every model side by side: mean error against prediction distance with shaded standard
+    error (left), and per model the mean error, its band marks against V_pc and the
+    calibration-free scores (right: a table)."""
+    plt = pyplot()
+    fig, (ax, tx) = plt.subplots(1, 2, figsize=(13.5, 4.8), gridspec_kw={"width_ratios": [1.25, 1.0]})
+    d = by_distance["distance"].to_numpy(float)
+    labels = dict(zip(models["model"], models["label"], strict=False)) if len(models) else {}
+    for m in models["model"] if len(models) else []:
+        if f"e_{m}_mean" not in by_distance:
+            continue
+        c, ls = MODEL_STYLES.get(m, ("k", "-"))
+        mu = by_distance[f"e_{m}_mean"].to_numpy(float)
+        se = by_distance[f"e_{m}_sem"].to_numpy(float)
+        lw = 2.4 if m in ("pc", "corrected") else 1.3
+        ax.plot(d, mu, ls, color=c, lw=lw, label=labels.get(m, m))
+        ax.fill_between(d, mu - se, mu + se, color=c, alpha=0.10, lw=0)
+    ax.set_xlabel("prediction distance [m]")
+    ax.set_ylabel("mean absolute error vs V_imu")
+    ax.set_ylim(bottom=0)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, loc="best")
+    ax.set_title(f"{title}: error against distance, every model (shaded: standard error)", fontsize=10)
+    tx.axis("off")
+    if len(models):
+        cols = ["model", "mean err", "vs V_pc", "short", "medium", "long", "Spearman", "affine err"]
+        cells = []
+        for r in models.itertuples():
+            cells.append(
+                [
+                    labels.get(r.model, r.model),
+                    f"{r.e_mean:.3f}",
+                    "-" if r.model == "pc" else f"{r.improvement_pct:+.0f} %",
+                    str(getattr(r, "short", "-")),
+                    str(getattr(r, "medium", "-")),
+                    str(getattr(r, "long", "-")),
+                    f"{r.spearman:.2f}",
+                    f"{r.e_affine:.3f}",
+                ]
+            )
+        t = tx.table(cellText=cells, colLabels=cols, loc="center", cellLoc="center")
+        t.auto_set_font_size(False)
+        t.set_fontsize(7.5)
+        t.scale(1.0, 1.5)
+        for (_row, j), cell in t.get_celld().items():
+            cell.set_width(0.30 if j == 0 else 0.10)
+        tx.set_title(
+            "marks: Wilcoxon vs V_pc per band (*, **, ***: better; '(worse)': significantly worse); "
+            "affine err: after the best affine map in hindsight",
+            fontsize=7.5,
+        )
     fig.tight_layout()
     if path is None:
         return fig

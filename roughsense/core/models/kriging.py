@@ -82,24 +82,33 @@ def fit_variogram(
     return Variogram(max(nug, 1e-6), max(sill, 0.0), length, int(keep.sum()))
 
 
+def _dist(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    dx = a[:, None, 0] - b[None, :, 0]
+    dy = a[:, None, 1] - b[None, :, 1]
+    return np.sqrt(dx * dx + dy * dy)
+
+
 def krige(
     targets: np.ndarray, obs_xy: np.ndarray, r: np.ndarray, vg: Variogram, want_var: bool = True
 ) -> tuple[np.ndarray, np.ndarray]:
     """Simple kriging of residuals ``r`` at ``obs_xy`` (m, 2) onto ``targets`` (T, 2): the mean
-    and the posterior variance of the spatial part (the nugget not included)."""
+    and the posterior variance of the spatial part (the nugget not included). ``r`` may be
+    (m, k): k residual fields kriged with the same variogram (one factorisation); the mean is
+    then (T, k)."""
     from scipy.linalg import cho_factor, cho_solve, solve_triangular
 
     t = np.asarray(targets, float)
     o = np.asarray(obs_xy, float)
+    r = np.asarray(r, float)
     T = t.shape[0]
+    shape = (T,) + r.shape[1:]
     if o.shape[0] == 0 or vg.sill <= 0 or T == 0:
-        return np.zeros(T), np.full(T, max(vg.sill, 0.0))
-    D = np.hypot(o[:, None, 0] - o[None, :, 0], o[:, None, 1] - o[None, :, 1])
-    K = vg.covariance(D)
+        return np.zeros(shape), np.full(T, max(vg.sill, 0.0))
+    K = vg.covariance(_dist(o, o))
     K[np.diag_indices_from(K)] += vg.nugget + 1e-9
-    Ks = vg.covariance(np.hypot(t[:, None, 0] - o[None, :, 0], t[:, None, 1] - o[None, :, 1]))  # (T, m)
+    Ks = vg.covariance(_dist(t, o))  # (T, m)
     cf = cho_factor(K, lower=True, check_finite=False)
-    mean = Ks @ cho_solve(cf, np.asarray(r, float), check_finite=False)
+    mean = Ks @ cho_solve(cf, r, check_finite=False)
     if not want_var:
         return mean, np.zeros(T)
     V = solve_triangular(cf[0], Ks.T, lower=True, check_finite=False)  # (m, T)

@@ -22,8 +22,19 @@ from roughsense.config import RlsConfig
 class RlsN:
     """``d`` regressors plus an intercept. ``update(x, y)`` with ``x`` of length ``d``."""
 
-    def __init__(self, n_regressors: int, cfg: RlsConfig, coef_bounds=(-5.0, 5.0)):
+    def __init__(
+        self,
+        n_regressors: int,
+        cfg: RlsConfig,
+        coef_bounds=(-5.0, 5.0),
+        forgetting: float | None = None,
+        robust: str = "gate",
+        huber: float = 3.0,
+    ):
         self.cfg = cfg
+        self.lam = float(cfg.forgetting if forgetting is None else forgetting)
+        self.robust = robust
+        self.huber = float(huber)
         self.d = int(n_regressors) + 1
         lo = np.full(self.d, float(coef_bounds[0]))
         hi = np.full(self.d, float(coef_bounds[1]))
@@ -54,7 +65,12 @@ class RlsN:
         px = self.P @ xv
         xpx = float(xv @ px)
         reason = "updated"
-        if c.gate_patience > 0:
+        if self.robust == "huber":  # bounded influence: the residual is clipped, never skipped
+            lim = self.huber * math.sqrt(max(self.s2, 1e-12) * (1.0 + max(xpx, 0.0)))
+            if abs(r) > lim:
+                r = math.copysign(lim, r)
+                reason = "clipped"
+        elif self.robust == "gate" and c.gate_patience > 0:
             gate = float(c.gate)
             if c.gate_sigmas > 0:
                 gate = max(gate, c.gate_sigmas * math.sqrt(max(self.s2, 0.0) * (1.0 + max(xpx, 0.0))))
@@ -69,7 +85,7 @@ class RlsN:
                 xpx = float(xv @ px)
                 reason = "gate_released"
         self._run_gated = 0
-        lam = float(c.forgetting)
+        lam = self.lam
         den = lam + xpx
         if not den >= c.denom_floor:
             den = c.denom_floor
@@ -87,8 +103,9 @@ class RlsN:
             self.n_resets += 1
         self.P = P
         self.n_updates += 1
-        w = max(1.0 / (self.n_updates + 1), 1.0 - lam)
-        self.s2 += w * (r * r - self.s2)
+        w = max(1.0 / (self.n_updates + 1), 1.0 - lam, 0.01)
+        r0 = float(y - xv @ (self.theta - k * r)) if reason == "clipped" else r
+        self.s2 += w * (r0 * r0 - self.s2)
         return reason
 
     def predict(self, X: np.ndarray) -> np.ndarray:

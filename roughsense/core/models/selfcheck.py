@@ -17,7 +17,16 @@ import numpy as np
 
 
 class SelfCheck:
-    def __init__(self, n_models: int, edges, discount: float, min_scored: float, blend: bool, rate: float):
+    def __init__(
+        self,
+        n_models: int,
+        edges,
+        discount: float,
+        min_scored: float,
+        blend: bool,
+        rate: float,
+        margin: float = 0.0,
+    ):
         self.edges = np.asarray(edges, float)
         self.nb = self.edges.size + 1
         self.M = int(n_models)
@@ -25,11 +34,20 @@ class SelfCheck:
         self.min_scored = float(min_scored)
         self.blend = bool(blend)
         self.rate = float(rate)
+        self.margin = float(margin)
         self.S = np.zeros((self.nb, self.M))  # |e|
         self.Q = np.zeros((self.nb, self.M))  # e²
         self.Z = np.zeros((self.nb, self.M))  # (e / sigma)²
         self.W = np.zeros(self.nb)
+        # paired differences e_m - e_pc per band: discounted sums of d, d², and the number of
+        # observations that scored the band (the effective sample size: the predictions one
+        # observation scores are strongly correlated)
+        self.D = np.zeros((self.nb, self.M))
+        self.D2 = np.zeros((self.nb, self.M))
+        self.N = np.zeros(self.nb)
+        self.z = 2.0
         self.n_scored = 0
+        self._w: np.ndarray | None = None  # weights, cached until the next score()
 
     def band(self, dist: np.ndarray) -> np.ndarray:
         return np.searchsorted(self.edges, np.asarray(dist, float), side="right")
@@ -38,11 +56,15 @@ class SelfCheck:
         """Add scored predictions: ``bands`` (n,), ``err`` and ``z2`` (n, M); NaN entries of a
         model count as that model's worst error in the batch (a model that cannot predict a cell
         is not rewarded for it)."""
+        self._w = None
         g = self.discount
         self.S *= g
         self.Q *= g
         self.Z *= g
         self.W *= g
+        self.D *= g
+        self.D2 *= g
+        self.N *= g
         if bands.size == 0:
             return
         err = np.where(np.isfinite(err), err, np.nanmax(np.where(np.isfinite(err), err, 0.0)))
@@ -51,6 +73,10 @@ class SelfCheck:
         np.add.at(self.Q, bands, err * err)
         np.add.at(self.Z, bands, z2)
         np.add.at(self.W, bands, 1.0)
+        d = err - err[:, :1]
+        np.add.at(self.D, bands, d)
+        np.add.at(self.D2, bands, d * d)
+        self.N[np.unique(bands)] += 1.0
         self.n_scored += int(bands.size)
 
     def mean_error(self) -> np.ndarray:
@@ -61,19 +87,38 @@ class SelfCheck:
     def weights(self) -> np.ndarray:
         """(bands, models) weights of the published mix: one-hot on the best model, or the blend;
         all on model 0 (V_pc alone) until a band has ``min_scored`` scored predictions."""
+        if self._w is not None:
+            return self._w
         w = np.zeros((self.nb, self.M))
         me = self.mean_error()
+        ok = self.significant()
         for b in range(self.nb):
-            if self.W[b] < self.min_scored or self.min_scored == 0 and self.W[b] == 0:
+            if self.W[b] < self.min_scored or self.W[b] <= 0:
                 w[b, 0] = 1.0
                 continue
+            # candidates: V_pc alone, and the models significantly better than it in this band
+            cand = ok[b] & (me[b] < (1.0 - self.margin) * me[b, 0])
+            cand[0] = True
             if self.blend:
-                x = -self.rate * (me[b] - np.nanmin(me[b]))
-                e = np.where(np.isfinite(x), np.exp(x), 0.0)
+                x = -self.rate * (me[b] - np.nanmin(me[b][cand]))
+                e = np.where(cand & np.isfinite(x), np.exp(np.minimum(x, 0.0)), 0.0)
                 w[b] = e / e.sum()
             else:
-                w[b, int(np.nanargmin(me[b]))] = 1.0
+                w[b, int(np.nanargmin(np.where(cand, me[b], np.inf)))] = 1.0
+        self._w = w
         return w
+
+    def significant(self) -> np.ndarray:
+        """(bands, models): the model's discounted mean error is below V_pc's by more than
+        ``z`` standard errors of the paired difference (n = observations that scored the band)."""
+        with np.errstate(invalid="ignore", divide="ignore"):
+            W = self.W[:, None]
+            md = self.D / W
+            var = np.maximum(self.D2 / W - md * md, 0.0)
+            se = np.sqrt(var / np.maximum(self.N[:, None], 1.0))
+            out = (W > 0) & (md < -self.z * se) & (self.N[:, None] >= 3)
+        out[:, 0] = True
+        return out
 
     def calibration(self) -> np.ndarray:
         """(bands, models) factor for the predictive variance (1 where nothing was scored)."""

@@ -46,12 +46,13 @@ class CorrectionSuite:
         self.res = float(cfg.grid.resolution)
         self.paper = Rls(cfg.rls)
         models = [Model.PC, Model.PAPER]
-        self.fp = RlsN(1, cfg.rls, cc.coef_bounds) if cc.footprint else None
+        kw = {"forgetting": cc.forgetting, "robust": cc.robust, "huber": cc.huber}
+        self.fp = RlsN(1, cfg.rls, cc.coef_bounds, **kw) if cc.footprint else None
         if self.fp is not None:
             models.append(Model.FOOTPRINT)
         regs = [r for r in cc.regressors if cc.footprint or not r.startswith("fp_")] or ["v_pc"]
         self.reg_cols = [FEATURES.index(r) for r in regs]
-        self.reg = RlsN(len(regs), cfg.rls, cc.coef_bounds) if cc.regression else None
+        self.reg = RlsN(len(regs), cfg.rls, cc.coef_bounds, **kw) if cc.regression else None
         if self.reg is not None:
             models.append(Model.REGRESSION)
         if cc.kriging:
@@ -66,7 +67,7 @@ class CorrectionSuite:
         self._oxy = np.zeros((0, 2))
         self._of = np.zeros((0, len(FEATURES)))
         self._oy = np.zeros(0)
-        self.variograms: dict[Model, Variogram] = {}
+        self.variogram: Variogram | None = None
         self._hist: deque = deque(maxlen=_HISTORY)
         self._last_kr: dict[Model, np.ndarray] = {}
 
@@ -112,20 +113,22 @@ class CorrectionSuite:
             elif m is Model.REGRESSION:
                 P[i] = np.clip(self.reg.predict(F[:, self.reg_cols]), 0.0, 1.0)
                 S[i] = np.sqrt(self.reg.variance(F[:, self.reg_cols]))
-        for m in (Model.KRIGING, Model.FULL):
-            if m not in self.index:
-                continue
-            i = self.index[m]
-            if m is Model.KRIGING:
-                base, base_var = paper, paper_pvar
-            else:
-                rls, cols = self._base_full()
-                base = np.clip(rls.predict(F[:, cols]), 0.0, 1.0)
-                base_var = rls.param_variance(F[:, cols])
-            mean, var, vg = self._krige(m, xy, want_var)
-            P[i] = np.clip(base + mean, 0.0, 1.0)
-            S[i] = np.sqrt(base_var + var + vg.nugget)
-            self._last_kr[m] = mean
+        kr = [m for m in (Model.KRIGING, Model.FULL) if m in self.index]
+        if kr:
+            bases = {}
+            for m in kr:
+                if m is Model.KRIGING:
+                    bases[m] = (paper, paper_pvar)
+                else:
+                    rls, cols = self._base_full()
+                    bases[m] = (np.clip(rls.predict(F[:, cols]), 0.0, 1.0), rls.param_variance(F[:, cols]))
+            means, var, vg = self._krige(kr, xy, want_var)
+            for j, m in enumerate(kr):
+                i = self.index[m]
+                base, base_var = bases[m]
+                P[i] = np.clip(base + means[:, j], 0.0, 1.0)
+                S[i] = np.sqrt(base_var + var + vg.nugget)
+                self._last_kr[m] = means[:, j]
         return P, np.maximum(S, 1e-6)
 
     def _residuals(self, m: Model, idx) -> np.ndarray:
@@ -137,22 +140,24 @@ class CorrectionSuite:
             base = np.clip(rls.predict(F[:, cols]), 0.0, 1.0)
         return self._oy[idx] - base
 
-    def _krige(self, m: Model, xy: np.ndarray, want_var: bool):
+    def _krige(self, models: list, xy: np.ndarray, want_var: bool):
+        """Kriged residuals of ``models`` (one shared variogram and factorisation) at ``xy``."""
         n_obs = self._oy.size
-        vg = self.variograms.get(m) or default_variogram(
-            self._oy[-50:] - self._oy[-50:].mean(), self.cc.length_scale0
-        )
-        if n_obs == 0 or xy.shape[0] == 0:
-            return np.zeros(xy.shape[0]), np.full(xy.shape[0], vg.sill), vg
+        T = xy.shape[0]
+        vg = self.variogram or default_variogram(self._oy[-50:], self.cc.length_scale0)
+        zero = np.zeros((T, len(models)))
+        if n_obs == 0 or T == 0:
+            return zero, np.full(T, vg.sill), vg
         c = xy.mean(axis=0)
         d = np.hypot(self._oxy[:, 0] - c[0], self._oxy[:, 1] - c[1])
         reach = float(np.max(np.hypot(xy[:, 0] - c[0], xy[:, 1] - c[1]))) + 3.0 * vg.length
         near = np.nonzero(d <= reach)[0]
         if near.size == 0:
-            return np.zeros(xy.shape[0]), np.full(xy.shape[0], vg.sill), vg
+            return zero, np.full(T, vg.sill), vg
         if near.size > self.cc.kriging_points:
             near = near[np.argsort(d[near], kind="stable")[: self.cc.kriging_points]]
-        mean, var = krige(xy, self._oxy[near], self._residuals(m, near), vg, want_var)
+        R = np.stack([self._residuals(m, near) for m in models], axis=1)
+        mean, var = krige(xy, self._oxy[near], R, vg, want_var)
         return mean, var, vg
 
     # ------------------------------------------------------------------ per update
@@ -189,15 +194,14 @@ class CorrectionSuite:
         n = self._oy.size
         if self.cc.kriging and (n % self.cc.kriging_refit == 0 or n in (10, 20)):
             idx = np.arange(max(0, n - _MAX_OBS), n)
-            for m in (Model.KRIGING, Model.FULL):
-                if m in self.index:
-                    self.variograms[m] = fit_variogram(
-                        self._oxy[idx],
-                        self._residuals(m, idx),
-                        self.cc.kriging_max_lag,
-                        self.res,
-                        self.cc.length_scale0,
-                    )
+            m = Model.FULL if Model.FULL in self.index else Model.KRIGING
+            self.variogram = fit_variogram(
+                self._oxy[idx],
+                self._residuals(m, idx),
+                self.cc.kriging_max_lag,
+                self.res,
+                self.cc.length_scale0,
+            )
         return step
 
     def published_model(self, band: int) -> int:
@@ -242,13 +246,13 @@ class CorrectionSuite:
                 kr = layers["kr_paper" if m is Model.KRIGING else "kr_full"]
                 np.add(out, np.nan_to_num(kr, nan=0.0), out=out)
                 np.clip(out, 0.0, 1.0, out=out)
-            bad = np.isnan(out)
-            np.copyto(out, layers["v_paper"], where=bad)
+            np.copyto(out, layers["v_paper"], where=np.isnan(out))
         rm = self.board.rmse()[far, i]
-        layers["v_std"][...] = np.float32(rm if math.isfinite(rm) else np.nan)
-        layers["v_std"][np.isnan(v)] = np.nan
-        layers["model"][...] = np.float32(int(m))
-        layers["model"][np.isnan(v)] = np.nan
+        unknown = np.isnan(v)
+        layers["v_std"].fill(np.float32(rm if math.isfinite(rm) else np.nan))
+        np.copyto(layers["v_std"], np.float32(np.nan), where=unknown)
+        layers["model"].fill(np.float32(int(m)))
+        np.copyto(layers["model"], np.float32(np.nan), where=unknown)
 
     def correct_region(
         self,
