@@ -187,7 +187,14 @@ def test_public_api_names_resolve_and_import_is_light():
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=ROOT)
     assert out.stdout.strip() == "[]"
-    for pkg in ("roughsense", "roughsense.core", "roughsense.io", "roughsense.app", "roughsense.simulate"):
+    for pkg in (
+        "roughsense",
+        "roughsense.core",
+        "roughsense.io",
+        "roughsense.viz",
+        "roughsense.app",
+        "roughsense.simulate",
+    ):
         mod = importlib.import_module(pkg)
         assert sorted(mod.__all__) == sorted(set(mod.__all__)), f"{pkg}.__all__ lists a name twice"
         for name in mod.__all__:
