@@ -1,0 +1,127 @@
+"""The correction models (issue 11) against hand-computed values and independent methods."""
+
+import math
+
+import numpy as np
+import pytest
+
+from roughsense.app.evaluate import hindsight_affine_error
+from roughsense.config import Config
+from roughsense.core.models.footprint import footprint_layers, footprint_offsets
+from roughsense.core.models.kriging import Variogram, fit_variogram, krige
+from roughsense.core.models.rlsn import RlsN
+from roughsense.core.models.selfcheck import SelfCheck
+from roughsense.core.rls import Rls
+
+
+def test_footprint_offsets_by_hand():
+    # heading 0, Leo Rover: wheels at (+-0.15, +-0.18) m; samples shifted by -0.125, 0, +0.125 m
+    off = footprint_offsets(0.0, 0.30, 0.36, 0.25)
+    assert off.shape == (12, 2)
+    front_left = {tuple(o) for o in off[9:12]}  # sx = +0.15, sy = +0.18
+    # x: 0.025 -> cell 0, 0.15 -> 1, 0.275 -> 1; y: 0.18 -> 1
+    assert sorted(tuple(o) for o in off[9:12]) == [(0, 1), (1, 1), (1, 1)]
+    assert front_left == {(0, 1), (1, 1)}
+    # turning by 90 degrees swaps the roles of x and y
+    off90 = footprint_offsets(math.pi / 2, 0.30, 0.36, 0.25)
+    assert sorted(map(tuple, off90)) == sorted((-dy, dx) for dx, dy in off)
+
+
+def test_footprint_layers_equal_a_brute_force_loop():
+    rng = np.random.default_rng(3)
+    v = rng.uniform(0, 1, (15, 17)).astype(np.float32)
+    v[rng.uniform(size=v.shape) < 0.2] = np.nan
+    off = footprint_offsets(0.7, 0.30, 0.36, 0.25)
+    mean, mx = footprint_layers(v, off, slice(2, 13), slice(1, 16))
+    for r in range(2, 13):
+        for c in range(1, 16):
+            vals = [v[r + dy, c + dx] for dx, dy in off if 0 <= r + dy < 15 and 0 <= c + dx < 17]
+            vals = [x for x in vals if np.isfinite(x)]
+            got_m, got_x = mean[r - 2, c - 1], mx[r - 2, c - 1]
+            if not np.isfinite(v[r, c]) or not vals:
+                assert np.isnan(got_m) and np.isnan(got_x)
+            else:
+                assert got_m == pytest.approx(np.mean(vals), rel=1e-6)
+                assert got_x == pytest.approx(max(vals), rel=1e-6)
+
+
+def test_one_regressor_rlsn_is_the_papers_rls():
+    cfg = Config().replace(rls={"gate_patience": 0}).rls
+    rng = np.random.default_rng(0)
+    a, b = Rls(cfg), RlsN(1, cfg, (0.0, 5.0), robust="none")
+    for _ in range(300):
+        x = rng.uniform(0, 0.4)
+        y = 0.8 * x + 0.2 + rng.normal(0, 0.05)
+        a.update(x, y)
+        b.update([x], y)
+    assert b.theta[0] == pytest.approx(a.alpha, rel=1e-9)
+    assert b.theta[1] == pytest.approx(a.beta, rel=1e-9)
+    np.testing.assert_allclose(b.P, a.P, rtol=1e-8)
+
+
+def test_rlsn_recovers_three_coefficients():
+    cfg = Config().replace(rls={"forgetting": 1.0}).rls
+    rng = np.random.default_rng(1)
+    m = RlsN(2, cfg, (-5, 5), forgetting=1.0, robust="huber")
+    X = rng.uniform(0, 1, (800, 2))
+    y = 0.5 * X[:, 0] - 0.3 * X[:, 1] + 0.1 + rng.normal(0, 0.02, 800)
+    for xi, yi in zip(X, y, strict=True):
+        m.update(xi, yi)
+    np.testing.assert_allclose(m.theta, [0.5, -0.3, 0.1], atol=0.01)
+
+
+def test_kriging_interpolates_and_decays_to_the_global_model():
+    vg = Variogram(nugget=1e-8, sill=0.04, length=1.0)
+    obs = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.5]])
+    r = np.array([0.2, -0.1, 0.05])
+    mean, var = krige(obs, obs, r, vg)
+    np.testing.assert_allclose(mean, r, atol=1e-6)  # exact at the observations (no nugget)
+    np.testing.assert_allclose(var, 0.0, atol=1e-6)
+    far_m, far_v = krige(np.array([[50.0, 50.0]]), obs, r, vg)
+    assert abs(far_m[0]) < 1e-12 and far_v[0] == pytest.approx(0.04)
+    # one observation: the simple-kriging mean is r * rho(d), by hand
+    m1, v1 = krige(np.array([[0.5, 0.0]]), obs[:1], r[:1], Variogram(0.0, 0.04, 1.0))
+    rho = math.exp(-0.5)
+    assert m1[0] == pytest.approx(0.2 * rho, rel=1e-6)
+    assert v1[0] == pytest.approx(0.04 * (1 - rho**2), rel=1e-6)
+
+
+def test_variogram_recovers_the_length_scale_of_a_simulated_field():
+    """Exponential field, length 1.5 m, sill 0.05, nugget 0.01: the median fit over five
+    realisations (one realisation of a field this size scatters by tens of percent)."""
+    lengths, totals = [], []
+    for seed in range(5):
+        rng = np.random.default_rng(seed)
+        xy = rng.uniform(0, 12, (300, 2))
+        d = np.hypot(xy[:, None, 0] - xy[None, :, 0], xy[:, None, 1] - xy[None, :, 1])
+        C = 0.05 * np.exp(-d / 1.5) + 0.01 * np.eye(len(xy))
+        r = np.linalg.cholesky(C) @ rng.normal(size=len(xy))
+        vg = fit_variogram(xy, r, max_lag=6.0, bin_width=0.25, length0=1.0)
+        lengths.append(vg.length)
+        totals.append(vg.sill + vg.nugget)
+    assert 1.0 < np.median(lengths) < 2.3
+    assert np.median(totals) == pytest.approx(0.06, rel=0.35)
+
+
+def test_selfcheck_starts_from_vpc_and_moves_to_the_better_model():
+    sc = SelfCheck(2, [1.0], discount=0.98, min_scored=10, blend=False, rate=20.0)
+    assert sc.weights()[0].tolist() == [1.0, 0.0]  # V_pc alone before any evidence
+    for i in range(30):
+        bands = np.zeros(3, np.int64)
+        err = np.array([[0.30, 0.10]] * 3)
+        sc.score(bands, err, np.ones((3, 2)))
+        if i == 1:  # 6 scored predictions < min_scored: still V_pc
+            assert sc.weights()[0].tolist() == [1.0, 0.0]
+    assert sc.weights()[0].tolist() == [0.0, 1.0]
+    assert sc.weights()[1].tolist() == [1.0, 0.0]  # the far band saw nothing
+    assert sc.mean_error()[0] == pytest.approx([0.30, 0.10])
+    sc.blend = True
+    sc._w = None
+    w = sc.weights()[0]
+    assert w[1] / w[0] == pytest.approx(math.exp(20.0 * 0.2), rel=1e-6)
+
+
+def test_hindsight_affine_error_is_zero_for_an_affine_relation():
+    p = np.linspace(0, 0.3, 50)
+    assert hindsight_affine_error(p, 2 * p + 0.1) == pytest.approx(0.0, abs=1e-12)
+    assert hindsight_affine_error(p, np.full(50, 0.4)) == pytest.approx(0.0, abs=1e-12)
