@@ -76,6 +76,36 @@ LAYERS: dict[str, Layer] = _layers(
         description="predictive standard deviation of V_corrected (same unit as the scores)",
     ),
     Layer(
+        "v_paper",
+        "V_paper = alpha V_pc + beta (paper's RLS)",
+        "score",
+        unit_range=True,
+        description="the paper's RLS line applied to V_pc, clipped to [0, 1] (v_corrected is the published score)",
+    ),
+    Layer(
+        "fp_mean",
+        "footprint mean of V_pc",
+        "score",
+        unit_range=True,
+        description="mean of V_pc under the rover's wheels as it drives through the cell",
+    ),
+    Layer(
+        "fp_max",
+        "footprint max of V_pc",
+        "score",
+        unit_range=True,
+        description="max of V_pc under the rover's wheels as it drives through the cell",
+    ),
+    Layer(
+        "kr_paper",
+        "kriged residual (paper model)",
+        "score",
+        description="kriged residual of the paper's line",
+    ),
+    Layer(
+        "kr_full", "kriged residual (full model)", "score", description="kriged residual of the full model"
+    ),
+    Layer(
         "model",
         "correction model (code)",
         "",
@@ -113,26 +143,6 @@ LAYERS: dict[str, Layer] = _layers(
 SCORE_LAYERS: tuple[str, ...] = tuple(n for n, spec in LAYERS.items() if spec.score)
 #: layers drawn on the fixed range [0, 1]
 UNIT_RANGE_LAYERS: tuple[str, ...] = tuple(n for n, spec in LAYERS.items() if spec.unit_range)
-#: categorical layers (codes, not quantities)
-CATEGORICAL_LAYERS: tuple[str, ...] = tuple(n for n, spec in LAYERS.items() if spec.categorical)
-#: the layers of a plane-fit result (roughness.RoughnessResult.layers)
-FIT_LAYERS: tuple[str, ...] = (
-    "v_pc",
-    "v_pc_raw",
-    "n_points",
-    "inlier_ratio",
-    "slope_deg",
-    "normal_x",
-    "normal_y",
-    "normal_z",
-    "z",
-    "status",
-    "filled",
-)
-#: the layer shown by default: the first of these a cost map holds
-DEFAULT_LAYER_ORDER: tuple[str, ...] = ("v_corrected", "v_pc", "v_imu")
-#: labels of every layer (``name -> label``)
-LAYER_LABELS: dict[str, str] = {n: spec.label for n, spec in LAYERS.items()}
 
 
 def label(name: str) -> str:
@@ -141,18 +151,8 @@ def label(name: str) -> str:
     return spec.label if spec else name
 
 
-def unit(name: str) -> str:
-    """The unit of a layer ("" if dimensionless or unknown)."""
-    spec = LAYERS.get(name)
-    return spec.unit if spec else ""
-
-
 __all__ = [
-    "CATEGORICAL_LAYERS",
-    "DEFAULT_LAYER_ORDER",
-    "FIT_LAYERS",
     "LAYERS",
-    "LAYER_LABELS",
     "NO_POINTS",
     "SCORE_LAYERS",
     "UNFIT",
@@ -160,5 +160,4 @@ __all__ = [
     "Layer",
     "Status",
     "label",
-    "unit",
 ]
