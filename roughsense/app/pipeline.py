@@ -120,14 +120,15 @@ class RunResult:
             w.append(save_costmap(cm, out / rf.COSTMAP))
             w.append(_csv(self.cells, out / rf.CELLS))
             if plots:
-                from roughsense.viz.figures import plot_rls, plot_run_maps
+                from roughsense.io.costmap_ply import write_costmap_ply
+                from roughsense.viz.maps import plot_rls, plot_run_maps
 
                 traj = self.trajectory[["x", "y"]].to_numpy()
                 w.append(plot_run_maps(cm, traj, out / rf.MAPS_PNG, partial=self.partial))
                 if len(self.estimator.updates):
                     w.append(plot_rls(self.updates, out / rf.RLS_PNG))
                 try:
-                    w.append(cm.save_ply(out / rf.COSTMAP_PLY, "v_corrected"))
+                    w.append(write_costmap_ply(cm, out / rf.COSTMAP_PLY, "v_corrected"))
                 except Exception as e:  # noqa: BLE001 - a map with no heights yet: keep the others
                     self.problems.append(f"{rf.COSTMAP_PLY} not written: {e}")
         w.append(atomic_write_text(out / rf.SUMMARY, json.dumps(self.summary(), indent=2)))

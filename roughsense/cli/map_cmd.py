@@ -42,6 +42,8 @@ def run(args) -> int:
     from roughsense.io import runfolder as rf
     from roughsense.io.config_file import save_config
     from roughsense.io.costmap_file import save_costmap
+    from roughsense.io.costmap_ply import write_costmap_ply
+    from roughsense.viz.maps import plot_costmap
 
     cfg = load_config(args.config)
     out = Path(args.output)
@@ -51,9 +53,9 @@ def run(args) -> int:
     written = [
         save_costmap(cm, out / rf.map_costmap(stem)),
         save_config(cfg, out / rf.CONFIG),
-        cm.save_png(out / rf.layer_file(stem, args.layer, ".png"), args.layer),
+        plot_costmap(cm, args.layer, path=out / rf.layer_file(stem, args.layer, ".png")),
     ]
-    written.append(cm.save_ply(out / rf.layer_file(stem, args.layer, ".ply"), args.layer))
+    written.append(write_costmap_ply(cm, out / rf.layer_file(stem, args.layer, ".ply"), args.layer))
     s = res.summary()
     print(
         f"{res.source}: {s['points']} points ({s['dropped']} dropped), {s['cells']} cells, "

@@ -19,7 +19,6 @@ In memory only: the lossless ``.npz`` file is :mod:`roughsense.io.costmap_file`
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 
@@ -147,32 +146,8 @@ class CostMap:
             df = df[np.isfinite(df[known_only])].reset_index(drop=True)
         return df
 
-    def save_png(self, path, layer: str = "v_pc", **kw) -> Path:
-        from roughsense.viz.figures import plot_costmap
-
-        return plot_costmap(self, layer, path=path, **kw)
-
-    def save_ply(self, path, layer: str = "v_pc", **kw) -> Path:
-        from roughsense.io.costmap_ply import write_costmap_ply
-
-        return write_costmap_ply(self, path, layer, **kw)
-
-    def _repr_png_(self):  # Jupyter: a cost map displays as its figure
-        import io
-
-        from roughsense.viz.figures import plot_costmap
-
-        fig = plot_costmap(self, self.default_layer())
-        buf = io.BytesIO()
-        fig.savefig(buf, format="png", dpi=90, bbox_inches="tight")
-        import matplotlib.pyplot as plt
-
-        plt.close(fig)
-        return buf.getvalue()
-
     def default_layer(self) -> str:
         for n in ("v_corrected", "v_pc", "v_imu"):
             if n in self.layers:
                 return n
         return self.names[0] if self.names else "v_pc"
-

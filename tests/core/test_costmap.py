@@ -45,10 +45,13 @@ def test_dataframe_one_row_per_cell():
 def test_png_and_ply(tmp_path):
     import open3d as o3d
 
+    from roughsense.io.costmap_ply import write_costmap_ply
+    from roughsense.viz.maps import plot_costmap
+
     cm = make_map()
-    png = cm.save_png(tmp_path / "m.png")
+    png = plot_costmap(cm, path=tmp_path / "m.png")
     assert png.stat().st_size > 5000
-    ply = cm.save_ply(tmp_path / "m.ply")
+    ply = write_costmap_ply(cm, tmp_path / "m.ply")
     mesh = o3d.io.read_triangle_mesh(str(ply))
     assert len(mesh.triangles) == 2 * cm.geometry.size  # unknown cells are drawn grey, not dropped
     cols = np.asarray(mesh.vertex_colors)

@@ -110,7 +110,10 @@ class SelfCheck:
 
     def significant(self) -> np.ndarray:
         """(bands, models): the model's discounted mean error is below V_pc's by more than
-        ``z`` standard errors of the paired difference (n = observations that scored the band)."""
+        ``z`` standard errors of the paired difference (n = observations that scored the band);
+        ``z <= 0``: no test (every model is a candidate)."""
+        if self.z <= 0:
+            return np.ones((self.nb, self.M), bool)
         with np.errstate(invalid="ignore", divide="ignore"):
             W = self.W[:, None]
             md = self.D / W
