@@ -46,7 +46,11 @@ def add_arguments(p):
         "--config", metavar="FILE", help="config file of overrides (default: the package defaults)"
     )
     p.add_argument(
-        "--format", choices=("ros2", "ros2-mcap", "ros1"), default="ros2", help="bag format to write"
+        "--format",
+        choices=RegistryChoices("roughsense.io.bags.writer", "WRITE_FORMATS"),
+        default="ros2",
+        metavar="FORMAT",
+        help="bag format to write: %(choices)s (default ros2)",
     )
 
 
