@@ -68,6 +68,9 @@ class RegistryChoices(Sequence):
     def __contains__(self, name: object) -> bool:
         return name in self.names
 
+    def __str__(self) -> str:  # for a help text that names the choices without argparse checking them
+        return ", ".join(self.names)
+
 
 def _format_warning(message, category, filename, lineno, line=None):
     return f"warning: {message}\n"

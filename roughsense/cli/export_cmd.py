@@ -14,18 +14,11 @@ DESCRIPTION = (
 )
 
 
-class _Names(RegistryChoices):
-    """The registry's names, joined when the help is shown (not validated by argparse: an unknown
-    format is an ArgumentError of :func:`roughsense.io.export.export_format`, one line)."""
-
-    def __str__(self) -> str:
-        return ", ".join(self.names)
-
-
 def add_arguments(p):
     p.add_argument("costmap", metavar="COSTMAP", help="cost map .npz, or a run folder with costmap.npz")
     fmt = p.add_argument("--format", "-f", required=True, metavar="FORMAT", help="output format: %(formats)s")
-    fmt.formats = _Names("roughsense.io.export", "FORMATS")
+    # not validated by argparse: an unknown format is an ArgumentError of export_format(), one line
+    fmt.formats = RegistryChoices("roughsense.io.export", "FORMATS")
     p.add_argument(
         "--layer",
         metavar="NAME",
