@@ -113,7 +113,9 @@ class GridConfig:
     fill_from_coarse: bool = setting(
         True, "-", "give sparse cells the value of the coarser cell they lie in, flagged"
     )
-    coarse_factor: int = setting(4, "cells", "edge of the coarser fill cell, in fine cells", int_at_least(2))
+    coarse_factor: int = setting(
+        4, "cells", "edge of the coarser fill cell, in fine cells (at most 64)", int_between(2, 64)
+    )
     frame: str = setting("map", "-", "frame id of the map the cells live in")
 
 
@@ -725,6 +727,14 @@ class Config:
                 f"{self.grid.window / math.sqrt(MAX_WINDOW_CELLS):.3g} m"
             )
 
+        r = self.grid.resolution
+        if r < MIN_RESOLUTION:
+            raise ConfigError(
+                f"grid.resolution = {r} m: expected >= {MIN_RESOLUTION} m (a cell finer than a LiDAR's ~1 cm "
+                f"range noise fits noise, not terrain; one square metre would be {1 / r**2:.3g} cells, "
+                f"~{240 / r**2 / 1e9:.3g} GB on the dense grid of a run)"
+            )
+
     def replace(self, **sections: dict) -> Config:
         """A copy with some keys changed: ``cfg.replace(grid={"resolution": 0.5})``."""
         return from_dict(_merge(to_dict(self), sections))
@@ -743,6 +753,8 @@ def _short(v) -> str:
 
 #: Most cells of the local window (grid.window / grid.resolution squared) a config may ask for.
 MAX_WINDOW_CELLS = 4_000_000
+#: Finest grid.resolution [m] a config may ask for (keys of coordinates within 1e8 m stay < 2**37).
+MIN_RESOLUTION = 1e-3
 
 
 def _validate_section(name: str, sec: Any) -> None:
