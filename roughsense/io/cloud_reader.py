@@ -521,10 +521,31 @@ def check_ascii(h: CloudHeader, chunk: int = 1 << 24) -> int:
     """Check an ASCII PLY / PCD body against its header before Open3D reads it: only numbers and
     whitespace; PCD: at least ``n_points`` rows, each of at least ``values_per_point`` numbers;
     PLY (vertices first, one per line, as writers do): the vertex rows each of that many numbers,
-    else the whole body exactly the declared number of values. Raises InputFileError; returns
+    else the whole body exactly the declared number of values; a body whose last declared row
+    does not end with a newline or a space is refused (a file cut inside a number reads as a
+    shorter number). Raises InputFileError; returns
     the number of rows past the declared data (ignored by Open3D; 0 when unknown). Reads the
     body in chunks of ``chunk`` bytes (bounded memory)."""
     counts = _ascii_rows(h, chunk)
+    extra = _ascii_extra(h, counts)
+    if extra == 0 and _cut_in_a_value(h):
+        raise InputFileError(
+            f"{h.path}: truncated ASCII {h.kind.upper()}: its last data line does not end with a newline, "
+            "so its last value may be cut short (if the file is complete, end it with a newline)"
+        )
+    return extra
+
+
+def _cut_in_a_value(h: CloudHeader) -> bool:
+    """Whether the file ends inside a value (its last byte is neither whitespace nor a newline):
+    a file cut mid-number ("99" -> "9") that only the missing final newline gives away."""
+    if h.file_size <= h.data_offset:
+        return False
+    last = _read_at(h.path, h.file_size - 1, 1)
+    return last not in (b"\n", b"\r", b" ", b"\t", b"")
+
+
+def _ascii_extra(h: CloudHeader, counts: np.ndarray) -> int:
     rows = counts[counts > 0]
     P = h.values_per_point
     n = h.n_points
