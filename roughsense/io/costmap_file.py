@@ -5,7 +5,10 @@
 
 The file holds one float32 array per layer (``layer__<name>``) and a JSON ``header``: format name
 ``roughsense-costmap``, :data:`FORMAT_VERSION`, the geometry, the layer names and the metadata
-(made JSON-able by :func:`to_jsonable`, which the other JSON outputs of a run use too).
+(made JSON-able by :func:`to_jsonable`, which the other JSON outputs of a run use too). It is a
+plain ``.npz`` (``numpy.load`` reads it), deflated at zlib level :data:`COMPRESS_LEVEL` (1: about
+twice as fast as ``numpy.savez_compressed``'s 6 for files ~10 % larger; files of either level read
+the same way).
 """
 
 from __future__ import annotations
@@ -22,6 +25,8 @@ from roughsense.errors import CostMapError, InputFileError
 from roughsense.io.atomic import atomic_path
 
 FORMAT_VERSION = 1
+#: zlib level of the layers (1 = fastest deflate; NaN-heavy float32 layers still shrink ~4x)
+COMPRESS_LEVEL = 1
 
 
 def to_jsonable(v):
@@ -55,11 +60,24 @@ def save_costmap(costmap: CostMap, path: str | os.PathLike) -> Path:
         "layers": costmap.names,
         "meta": to_jsonable(costmap.meta),
     }
-    arrays = {f"layer__{n}": a for n, a in costmap.layers.items()}
+    arrays = {"header": np.array(json.dumps(header))}
+    arrays.update((f"layer__{n}", a) for n, a in costmap.layers.items())
     with atomic_path(p) as tmp, open(tmp, "wb") as fh:
-        # the layer__* keys never collide with savez's allow_pickle, which the stub cannot know
-        np.savez_compressed(fh, header=np.array(json.dumps(header)), **arrays)  # type: ignore[arg-type]
+        write_npz(fh, arrays)
     return p
+
+
+def write_npz(fh, arrays: dict[str, np.ndarray], level: int = COMPRESS_LEVEL) -> None:
+    """``arrays`` as an ``.npz`` into the binary file ``fh`` (what ``numpy.savez_compressed`` writes,
+    at zlib ``level``; no pickles)."""
+    import zipfile
+
+    with zipfile.ZipFile(
+        fh, "w", compression=zipfile.ZIP_DEFLATED, compresslevel=level, allowZip64=True
+    ) as zf:
+        for name, a in arrays.items():
+            with zf.open(f"{name}.npy", "w", force_zip64=True) as member:
+                np.lib.format.write_array(member, np.asanyarray(a), allow_pickle=False)
 
 
 def load_costmap(path: str | os.PathLike) -> CostMap:
@@ -121,4 +139,4 @@ def _member_sizes(p: Path) -> dict:
     return sizes
 
 
-__all__ = ["FORMAT_VERSION", "save_costmap", "load_costmap", "to_jsonable"]
+__all__ = ["FORMAT_VERSION", "COMPRESS_LEVEL", "save_costmap", "load_costmap", "write_npz", "to_jsonable"]

@@ -21,6 +21,36 @@ def test_npz_round_trip_lossless(tmp_path):
     assert back.meta == cm.meta
 
 
+def test_old_files_read_and_new_ones_are_plain_deflated_npz(tmp_path):
+    """Files of the previous writer (numpy.savez_compressed, zlib level 6) load the same; the new
+    ones are deflated members numpy.load reads."""
+    import json
+    import zipfile
+
+    from roughsense.io.costmap_file import FORMAT_VERSION
+
+    cm = make_map()
+    header = {
+        "format": "roughsense-costmap",
+        "version": FORMAT_VERSION,
+        "geometry": cm.geometry.to_dict(),
+        "layers": cm.names,
+        "meta": cm.meta,
+    }
+    old = tmp_path / "old.npz"
+    np.savez_compressed(old, header=np.array(json.dumps(header)), **{f"layer__{n}": cm[n] for n in cm.names})
+    new = save_costmap(cm, tmp_path / "new.npz")
+    a, b = load_costmap(old), load_costmap(new)
+    assert a.geometry == b.geometry and a.names == b.names and a.meta == b.meta
+    for n in cm.names:
+        np.testing.assert_array_equal(a[n], b[n])
+    with zipfile.ZipFile(new) as zf:
+        assert {i.compress_type for i in zf.infolist()} == {zipfile.ZIP_DEFLATED}
+        assert sorted(zf.namelist()) == sorted(["header.npy"] + [f"layer__{n}.npy" for n in cm.names])
+    with np.load(new, allow_pickle=False) as z:
+        np.testing.assert_array_equal(z["layer__v_pc"], cm["v_pc"])
+
+
 def test_load_rejects_foreign_files(tmp_path):
     with pytest.raises(InputFileError, match="does not exist"):
         load_costmap(tmp_path / "none.npz")
@@ -42,7 +72,7 @@ def test_atomic_save_keeps_old_file_on_failure(tmp_path, monkeypatch):
     def boom(*a, **k):
         raise RuntimeError("disk full")
 
-    monkeypatch.setattr(np, "savez_compressed", boom)
+    monkeypatch.setattr(np.lib.format, "write_array", boom)
     with pytest.raises(RuntimeError):
         save_costmap(cm, p)
     assert p.read_bytes() == before
