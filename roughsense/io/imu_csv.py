@@ -165,12 +165,31 @@ def _to_seconds(col, unit: str) -> np.ndarray:
     import pandas as pd
 
     scale = TIME_SCALE[unit]
-    if pd.api.types.is_integer_dtype(col.dtype):
+    if pd.api.types.is_signed_integer_dtype(col.dtype):
         x = col.to_numpy(dtype=np.int64)
         per = round(1.0 / scale)
         return (x // per).astype(np.float64) + (x % per).astype(np.float64) * scale  # exact for int ns epochs
-    x = pd.to_numeric(col, errors="coerce").to_numpy(dtype=np.float64)
-    return x * scale
+    # unsigned 64-bit (a cell past 2**63, which int64 would wrap to a negative stamp) and text
+    # columns go through floats
+    return _numeric(col) * scale
+
+
+def _numeric(col) -> np.ndarray:
+    """A column as float64: cells that are not numbers are NaN (dropped and counted by
+    :func:`_clean`), and so are numbers too large for a float (a 400-digit integer is inf)."""
+    import pandas as pd
+
+    try:
+        return pd.to_numeric(col, errors="coerce").to_numpy(dtype=np.float64)
+    except (OverflowError, ValueError, TypeError):  # an integer cell beyond float range
+        return np.array([_cell(v) for v in col], dtype=np.float64)
+
+
+def _cell(v) -> float:
+    try:
+        return float(v)
+    except (ValueError, TypeError, OverflowError):
+        return math.nan
 
 
 def _clean(t: np.ndarray, values: np.ndarray, rep: CsvReport, max_gap: float, what: str):
@@ -242,11 +261,10 @@ def read_imu_csv(path: str | os.PathLike, csv_cfg=None, imu_cfg=None) -> ImuLog:
         raise ImuDataError(f"imu_csv.accel_columns = {cols!r}: expected three column names (x, y, z)")
     _require(df, [csv_cfg.time_column], path, "imu_csv.time_column")
     _require(df, cols, path, "imu_csv.accel_columns")
-    import pandas as pd
 
     rep = CsvReport(path=str(path), kind="imu", n_rows=len(df), nominal_rate_hz=float(imu_cfg.sample_rate))
     t = _to_seconds(df[csv_cfg.time_column], csv_cfg.time_unit)
-    acc = np.column_stack([pd.to_numeric(df[c], errors="coerce").to_numpy(dtype=np.float64) for c in cols])
+    acc = np.column_stack([_numeric(df[c]) for c in cols])
     acc *= ACCEL_SCALE[csv_cfg.accel_unit]
     t, acc = _clean(t, acc, rep, imu_cfg.max_gap, "time or acceleration")
     nominal = float(imu_cfg.sample_rate)
@@ -283,11 +301,10 @@ def read_speed_csv(path: str | os.PathLike, csv_cfg=None, max_gap: float = math.
         raise ImuDataError("imu_csv.speed_columns is empty: name at least one speed column")
     _require(df, [csv_cfg.speed_time_column], path, "imu_csv.speed_time_column")
     _require(df, cols, path, "imu_csv.speed_columns")
-    import pandas as pd
 
     rep = CsvReport(path=str(path), kind="speed", n_rows=len(df))
     t = _to_seconds(df[csv_cfg.speed_time_column], csv_cfg.speed_time_unit)
-    vals = np.column_stack([pd.to_numeric(df[c], errors="coerce").to_numpy(dtype=np.float64) for c in cols])
+    vals = np.column_stack([_numeric(df[c]) for c in cols])
     t, vals = _clean(t, vals, rep, max_gap, "time or speed")
     return SpeedLog(t=t, v=np.abs(vals).mean(axis=1), report=rep)
 

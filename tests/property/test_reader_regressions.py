@@ -39,3 +39,43 @@ def test_ascii_cloud_cut_inside_its_last_number_is_refused(tmp_path, suffix, dat
     spaced = tmp_path / f"spaced.{suffix}"
     spaced.write_bytes(data[:-1] + b" ")
     assert read_cloud(spaced).n_read == 2
+
+
+def _imu_csv(path, cell_row: int, col: int, value: str, n: int = 50):
+    # integer cells: pandas reads such a column as int64 until the long cell makes it text
+    rows = [["time", "ax", "ay", "az"]] + [[f"{i / 100:.2f}", "1", "-2", "10"] for i in range(n)]
+    rows[1 + cell_row][col] = value
+    path.write_text("".join(",".join(r) + "\n" for r in rows))
+    return path
+
+
+@pytest.mark.parametrize("col", [0, 1, 3])
+def test_imu_csv_400_digit_integer_cell_is_a_dropped_row_not_a_traceback(tmp_path, col):
+    """A 400-digit integer (time or acceleration) was an OverflowError traceback: it is a cell that
+    is not a usable number, dropped and counted with the NaN rows."""
+    from roughsense.config import ImuConfig
+    from roughsense.io.imu_csv import ImuDataWarning, read_imu_csv
+
+    p = _imu_csv(tmp_path / "imu.csv", 7, col, "9" * 400)
+    with pytest.warns(ImuDataWarning, match="dropped 1 rows with NaN or non-numeric values"):
+        log = read_imu_csv(p, imu_cfg=ImuConfig(sample_rate=100.0))
+    assert len(log) == 49 and 0.07 not in log.t and log.report.n_nan == 1
+    np.testing.assert_array_equal(log.acc[0], [1, -2, 10])
+
+
+def test_imu_csv_stamp_past_int64_is_not_wrapped_to_a_negative_time(tmp_path):
+    """Integer stamps (ns) with one cell of 2**64 - 1: pandas reads the column as uint64, which the
+    reader cast to int64 (-1 ns: "time goes back by 2 s"); now the stamp is read as the number it is."""
+    from roughsense.config import ImuConfig, ImuCsvConfig
+    from roughsense.errors import ImuDataError
+    from roughsense.io.imu_csv import read_imu_csv
+
+    rows = ["time,ax,ay,az"] + [f"{10**9 + i * 10_000_000},0,0,9.8" for i in range(50)]
+    rows[5] = "18446744073709551615,0,0,9.8"
+    p = tmp_path / "imu.csv"
+    p.write_text("\n".join(rows) + "\n")
+    cfg = ImuCsvConfig(time_unit="ns")
+    with pytest.raises(
+        ImuDataError, match=r"time goes back by 1\.84467e\+10 s at data row 5 \(t = 18446744073\.7"
+    ):
+        read_imu_csv(p, cfg, ImuConfig(sample_rate=100.0))
