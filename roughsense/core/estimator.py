@@ -146,6 +146,11 @@ class Estimator:
         self._buf_s: list[np.ndarray] = []
         self._last_imu_t = -math.inf
         self._pending_prediction = False
+        #: the latest map not binned yet: ingested at the next update, so that a map replaced by a
+        #: newer one before any update used it is never binned (the results are those of binning
+        #: every map: a cell's fit depends only on its points, see core/predictor.py)
+        self._next_map: CloudMap | None = None
+        self.maps_skipped = 0  #: maps replaced before an update used them (never binned)
         self.heading = 0.0
         self.counts = {"imu": 0, "pose": 0, "speed": 0, "cloud": 0, "imu_dropped": 0}
         #: no LiDAR: update on cell changes without a map (V_imu observed along the path, no V_pc)
@@ -166,7 +171,9 @@ class Estimator:
                 self.speed = abs(float(rec.v))
         elif isinstance(rec, CloudMap):
             self.counts["cloud"] += 1
-            self.predictor.set_map(rec.points)
+            if self._next_map is not None:
+                self.maps_skipped += 1
+            self._next_map = rec
             self._pending_prediction = True
             if self.pose is not None and not self.updates:
                 return self._update(self.pose, first=True)
@@ -219,7 +226,7 @@ class Estimator:
         res = self.cfg.grid.resolution
         kx, ky = (int(a[0]) for a in cell_keys(np.array([pose.x]), np.array([pose.y]), res))
         if self._cell is None:
-            if self.predictor.cloud is None and not self.observe_only:
+            if self.predictor.cloud is None and self._next_map is None and not self.observe_only:
                 return None
             return self._update(pose, first=True)
         if (kx, ky) == self._cell:
@@ -238,6 +245,7 @@ class Estimator:
         kx, ky = (int(a[0]) for a in cell_keys(np.array([pose.x]), np.array([pose.y]), res))
         left = None if first else self._cell
         cm = self.costmap
+        self.ingest_map()
         # 1. observation of the cell just left
         t0 = time.perf_counter()
         obs = None
@@ -304,6 +312,12 @@ class Estimator:
         self._buf_v, self._buf_s = [], []
         self.updates.append(rec)
         return rec
+
+    def ingest_map(self) -> None:
+        """Bin the latest map fed, if not done yet (each update calls it first)."""
+        rec, self._next_map = self._next_map, None
+        if rec is not None:
+            self.predictor.set_map(rec.points)
 
     def _footprint(self, cm: CostMap, window: GridGeometry) -> None:
         """Footprint V_pc (mean, max under the wheels at the current heading) of the window's cells."""

@@ -145,17 +145,44 @@ def decode_pointcloud2(
         view = np.ndarray(shape=shape, dtype=dtype, buffer=base, offset=off, strides=strides)
         return view.reshape((n,) + shape[2:]).astype(np.float64)
 
-    cols = {name: column(name) for name in wanted}
-    for c in ("x", "y", "z"):
-        if cols[c].ndim > 1:  # count > 1 for a coordinate: use the first element
-            cols[c] = cols[c][:, 0]
-    xyz = np.column_stack([cols["x"], cols["y"], cols["z"]])
-    ok = np.isfinite(xyz).all(axis=1)
-    n_drop = int(n - np.count_nonzero(ok))
+    xyz = _xyz_packed(base, by_name, order, height, width, step, row_step)
+    cols = {name: column(name) for name in wanted if xyz is None or name not in ("x", "y", "z")}
+    if xyz is None:
+        for c in ("x", "y", "z"):
+            if cols[c].ndim > 1:  # count > 1 for a coordinate: use the first element
+                cols[c] = cols[c][:, 0]
+        xyz = np.column_stack([cols["x"], cols["y"], cols["z"]])
+    # min and max propagate NaN and see inf: two fast reductions instead of a mask when every
+    # point is finite (the usual map); the mask only when some are not
+    if np.isfinite(xyz.min()) and np.isfinite(xyz.max()):
+        ok, n_drop = None, 0
+    else:
+        ok = np.isfinite(xyz).all(axis=1)
+        n_drop = int(n - np.count_nonzero(ok))
     if n_drop:
         xyz = xyz[ok]
     extras = {k: (v[ok] if n_drop else v) for k, v in cols.items() if k not in ("x", "y", "z")}
     return DecodedCloud(np.ascontiguousarray(xyz), extras, n, n_drop, _frame(msg), _stamp(msg))
+
+
+def _xyz_packed(base, by_name, order, height, width, step, row_step) -> np.ndarray | None:
+    """x, y, z as one (n, 3) float64 array in one strided copy when they are consecutive fields
+    of one datatype (x at offset o, y at o + size, z at o + 2 size; what every driver and SLAM
+    node publishes), else None (then each field is read on its own). Rows padded past
+    ``width * point_step`` are read row by row through the same view."""
+    fx, fy, fz = by_name["x"], by_name["y"], by_name["z"]
+    dt = fx[2]
+    if not (fy[2] == dt == fz[2] and fx[3] == fy[3] == fz[3] == 1):
+        return None
+    size = DATATYPES[dt].itemsize
+    off = fx[1]
+    if fy[1] != off + size or fz[1] != off + 2 * size:
+        return None
+    dtype = DATATYPES[dt].newbyteorder(order)
+    view = np.ndarray(
+        shape=(height, width, 3), dtype=dtype, buffer=base, offset=off, strides=(row_step, step, size)
+    )
+    return view.astype(np.float64).reshape(height * width, 3)
 
 
 def _frame(msg) -> str:
