@@ -234,57 +234,7 @@ def _csv(df, path: Path) -> Path:
     return path
 
 
-SIGNAL_REASONS = {
-    signal.SIGINT: "interrupted (Ctrl-C)",
-    signal.SIGTERM: "terminated (SIGTERM)",
-    signal.SIGHUP: "hung up (SIGHUP)",
-}
-
-
-class RunInterrupted(KeyboardInterrupt):
-    """A replay stopped by SIGINT / SIGTERM / SIGHUP. ``exit_code`` is 128 + the signal number
-    (130 / 143 / 129); ``message`` says whether the outputs of what was processed were written
-    (``written``) and where; ``result`` is the (partial) :class:`RunResult`, or None."""
-
-    def __init__(self, signum: int, message: str, result: RunResult | None = None, written: bool = False):
-        super().__init__(message)
-        self.signum, self.message, self.result, self.written = int(signum), message, result, written
-        self.exit_code = 128 + int(signum)
-
-
-class StopSignals:
-    """While entered (main thread only; elsewhere nothing is installed), SIGINT, SIGTERM and SIGHUP
-    only set :attr:`received`: the handler runs in Python and never raises, so a signal that lands
-    inside numba-compiled code waits for the kernel to return (no ``SystemError``, no crash) and
-    the replay stops at the next record. Once :attr:`writing` is set, a further signal after the
-    first raises :class:`KeyboardInterrupt` (the user insists: the staged outputs are dropped and
-    the folder is left as it was)."""
-
-    def __init__(self):
-        self.received: int | None = None
-        self.writing = False
-        self.raised = False  #: a KeyboardInterrupt was raised while writing
-        self._old: dict = {}
-
-    def __enter__(self) -> StopSignals:
-        import threading
-
-        if threading.current_thread() is threading.main_thread():
-            for s in SIGNAL_REASONS:
-                self._old[s] = signal.signal(s, self._handle)
-        return self
-
-    def _handle(self, signum, frame) -> None:
-        if self.writing and self.received is not None:
-            self.received, self.raised = signum, True
-            raise KeyboardInterrupt
-        if self.received is None:
-            self.received = signum
-
-    def __exit__(self, *exc) -> None:
-        for s, old in self._old.items():
-            signal.signal(s, old)
-        self._old = {}
+from roughsense.app.signals import SIGNAL_REASONS, RunInterrupted, StopSignals  # noqa: E402 - moved there; names kept here
 
 
 def run_records(
