@@ -14,3 +14,7 @@ The whole-map entry points (key bounds, binning, signatures, all-cell fits) rele
 Import from the module that does the job (``from roughsense.core.kernels.planefit import
 fit_cells``); this package exports nothing itself, so importing one job compiles only its kernels.
 """
+
+from roughsense.core.kernels.numba_startup import light_blas_probe as _light_blas_probe
+
+_light_blas_probe()  # before any kernel loads: numba's BLAS probe without importing scipy.linalg
