@@ -718,7 +718,8 @@ class Config:
                 f"grid.window = {self.grid.window} m is smaller than one cell "
                 f"(grid.resolution = {self.grid.resolution} m)"
             )
-        side = 2 * math.floor(self.grid.window / (2.0 * self.grid.resolution) + 1e-9) + 1
+        # capped: a window of 1e308 m or a resolution of 1e-308 m must not overflow the estimate
+        side = 2 * math.floor(min(self.grid.window / (2.0 * self.grid.resolution), 1e15) + 1e-9) + 1
         if side * side > MAX_WINDOW_CELLS:
             raise ConfigError(
                 f"grid.resolution = {self.grid.resolution} m: the {self.grid.window} m window alone would "
@@ -808,7 +809,7 @@ def from_dict(d: dict | None, source: str = "config") -> Config:
     kwargs = {}
     for name, values in d.items():
         if name not in sections:
-            raise ConfigError(f"{source}: unknown section '{name}' (known: {', '.join(sections)})")
+            raise ConfigError(f"{source}: unknown section {_short(name)} (known: {', '.join(sections)})")
         if values is None:
             continue
         if not isinstance(values, dict):
@@ -817,11 +818,15 @@ def from_dict(d: dict | None, source: str = "config") -> Config:
         known = {f.name: f for f in fields(cls)}
         for k in values:
             if k not in known:
-                raise ConfigError(f"{source}: unknown key '{name}.{k}' (known: {', '.join(known)})")
+                raise ConfigError(
+                    f"{source}: unknown key {_short(f'{name}.{k}')} (known: {', '.join(known)})"
+                )
         vals = {}
         for k, v in values.items():
             ftype = known[k].type if isinstance(known[k].type, str) else known[k].type.__name__
             if ftype == "float" and isinstance(v, int) and not isinstance(v, bool):
+                if abs(v) > 1e300:  # float() of a 400-digit integer is an OverflowError
+                    raise ConfigError(f"{source}: {name}.{k} = {_short(v)}: expected a finite number")
                 v = float(v)
             vals[k] = v
         try:

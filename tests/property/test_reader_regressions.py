@@ -79,3 +79,28 @@ def test_imu_csv_stamp_past_int64_is_not_wrapped_to_a_negative_time(tmp_path):
         ImuDataError, match=r"time goes back by 1\.84467e\+10 s at data row 5 \(t = 18446744073\.7"
     ):
         read_imu_csv(p, cfg, ImuConfig(sample_rate=100.0))
+
+
+@pytest.mark.parametrize(
+    "doc,match",
+    [
+        # OverflowError tracebacks before
+        ({"grid": {"resolution": 1e-308}}, r"grid\.resolution = 1e-308 m: the 1(\.0)? m window alone"),
+        ({"grid": {"window": 1e308}}, r"grid\.resolution = 0\.\d+ m: the 1e\+308 m window alone"),
+        ({"bag": {"reorder_window": 10**400}}, r"bag\.reorder_window = 1000.*: expected a finite number"),
+        # a name with a newline printed on two lines before
+        ({"\n": {}}, r"unknown section '\\n' \(known: grid"),
+        ({"grid": {"a\nb": 1}}, r"unknown key 'grid\.a\\nb' \(known: "),
+    ],
+)
+def test_config_values_that_overflowed_or_broke_the_line(tmp_path, doc, match):
+    import yaml
+
+    from roughsense.config import load_config
+    from roughsense.errors import ConfigError
+
+    p = tmp_path / "c.yaml"
+    p.write_text(yaml.safe_dump(doc))
+    with pytest.raises(ConfigError, match=match) as e:
+        load_config(p)
+    assert str(p) in str(e.value) and "\n" not in str(e.value)
