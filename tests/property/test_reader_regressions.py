@@ -85,7 +85,7 @@ def test_imu_csv_stamp_past_int64_is_not_wrapped_to_a_negative_time(tmp_path):
     "doc,match",
     [
         # OverflowError tracebacks before
-        ({"grid": {"resolution": 1e-308}}, r"grid\.resolution = 1e-308 m: the 1(\.0)? m window alone"),
+        ({"grid": {"resolution": 1e-308}}, r"grid\.resolution = 1e-308 m: the 5\.0 m window alone"),
         ({"grid": {"window": 1e308}}, r"grid\.resolution = 0\.\d+ m: the 1e\+308 m window alone"),
         ({"bag": {"reorder_window": 10**400}}, r"bag\.reorder_window = 1000.*: expected a finite number"),
         # a name with a newline printed on two lines before
