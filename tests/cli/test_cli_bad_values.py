@@ -55,13 +55,13 @@ def test_huge_seed(ply, tmp_path, capsys):
     assert "roughness.seed" in line and len(line) < 400
 
 
-def test_far_point_refused_with_the_estimate(tmp_path, capsys):
+def test_far_point_mapped_block_sparse(tmp_path, capsys):
     import numpy as np
 
     pts = np.vstack([noisy_plane(20, 3.0, 0.01, seed=2), [[1000.0, 1000.0, 0.0]]])
     p = write_cloud(tmp_path / "far.ply", pts)
-    line = _fails(capsys, "map", p, "-o", tmp_path / "out")
-    assert "cells" in line and "GB" in line and "farthest point is" in line and "--tile-size" in line
+    assert main(["map", str(p), "-o", str(tmp_path / "out")]) == 0  # tests/cli/test_cli_sparse_map.py
+    assert "block-sparse" in capsys.readouterr().out and (tmp_path / "out" / "far_costmap.tiles").is_dir()
 
 
 def test_far_point_at_3km_on_a_line_is_small_enough(tmp_path, capsys):
