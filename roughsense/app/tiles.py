@@ -47,6 +47,8 @@ from pathlib import Path
 import numpy as np
 
 from roughsense.config import Config
+from roughsense.core.blocks import empty_cell_values
+from roughsense.core.cells import implausible
 from roughsense.core.costmap import CostMap
 from roughsense.core.grid import GridGeometry
 from roughsense.errors import ArgumentError, PointCloudError
@@ -75,7 +77,18 @@ def route_chunk(
     from roughsense.app.cluster import peak_rss_mb
 
     pts, dropped = src.read(start, stop)
-    out: dict = {"chunk": chunk, "n": int(pts.shape[0]), "dropped": dropped, "bounds": None, "pieces": {}}
+    bad = implausible(pts)  # beyond 1e8 m: not a location (a bit-flipped float), dropped and counted
+    far = int(bad.sum())
+    if far:
+        pts = pts[~bad]
+    out: dict = {
+        "chunk": chunk,
+        "n": int(pts.shape[0]),
+        "dropped": dropped + far,
+        "far": far,
+        "bounds": None,
+        "pieces": {},
+    }
     if pts.shape[0] == 0:
         return out
     kx = np.floor(pts[:, 0] / resolution).astype(np.int64)
@@ -116,7 +129,7 @@ def fit_tile(
     file of the tiled format and returns its status counts, points, time and worker."""
     from roughsense.app.cluster import peak_rss_mb, worker_name
     from roughsense.core.roughness import compute_roughness
-    from roughsense.io.costmap_tiles import write_tile
+    from roughsense.io.costmap_tiles import tile_info, write_tile
 
     t0 = time.perf_counter()
     n = sum(int(c) for _, c in pieces)
@@ -130,7 +143,8 @@ def fit_tile(
         warnings.simplefilter("ignore")  # degenerate cells: counted in the stats, said once by the client
         rough = compute_roughness(pts, cfg, geometry=g, engine=engine)
     del pts
-    path = write_tile(tiles_dir, tx, ty, rough.to_costmap())
+    cm = rough.to_costmap()
+    path = write_tile(tiles_dir, tx, ty, cm)
     if not keep_parts:
         for f, _ in pieces:
             Path(f).unlink(missing_ok=True)
@@ -138,6 +152,7 @@ def fit_tile(
         "tx": tx,
         "ty": ty,
         "file": str(path),
+        "info": tile_info(cm, n),
         "points": n,
         **rough.stats,
         "seconds": time.perf_counter() - t0,
@@ -174,19 +189,6 @@ class TiledMapResult:
         if self.costmap is not None:
             s.update(self.costmap.summary("v_pc"))
         return s
-
-
-def empty_cell_values(cfg: Config) -> dict[str, float]:
-    """The layer values of a cell without points (what tiles with no points hold)."""
-    from roughsense.core.kernels.planefit import empty_fits
-    from roughsense.core.layers import Status
-    from roughsense.core.roughness import CellFits, assemble_result
-
-    fits = CellFits(*empty_fits(1))
-    fits.status[:] = Status.EMPTY
-    g = GridGeometry(cfg.grid.resolution, (0, 0), (1, 1), cfg.grid.frame)
-    rough = assemble_result(g, fits, np.zeros(1, bool), cfg)
-    return {k: float(v[0, 0]) for k, v in rough.layers().items()}
 
 
 def map_tiled(
@@ -336,7 +338,17 @@ def map_tiled(
     }
     import pandas as pd
 
-    write_index(tiles_dir, whole, T, list(fill), fill, [(r["tx"], r["ty"]) for r in fitted], meta, made)
+    far = sum(r.get("far", 0) for r in routed)
+    if far:
+        from roughsense.core.cells import MAX_COORD_M
+
+        warnings.warn(
+            f"{name}: dropped {far} points with a coordinate beyond ±{MAX_COORD_M:.0e} m (not a location on "
+            "Earth: a corrupt value, e.g. a bit-flipped float)",
+            stacklevel=2,
+        )
+    info = {(r["tx"], r["ty"]): r["info"] for r in fitted}
+    write_index(tiles_dir, whole, T, list(fill), fill, list(info), meta, made, info)
     table = pd.DataFrame(
         [
             {k: r[k] for k in ("tx", "ty", "points", "cells", "known", "seconds", "worker", "peak_rss_mb")}

@@ -10,7 +10,10 @@ HELP = "cost map V_pc of an exported point-cloud map (.ply, .pcd, .xyz, .pts, .n
 DESCRIPTION = (
     "Bin the map into cells, fit a RANSAC plane per cell and write the RMSE-based vibration "
     "prediction V_pc as .npz (all layers), .png (top-down) and .ply (coloured cell mesh), with the "
-    "resolved config beside them."
+    "resolved config beside them. A cloud whose rectangle is too large for one grid (far points, distant parts) "
+    "is mapped block-sparse: memory and outputs follow the occupied cells (a <stem>_costmap.tiles folder of "
+    "blocks, same values as the dense map; the PNG draws its main part). Points beyond 1e8 m (not a location, "
+    "e.g. a bit-flipped float) are dropped and counted."
 )
 
 
@@ -108,6 +111,10 @@ def run(args) -> int:
     from roughsense.viz.maps import plot_costmap
 
     stem = Path(args.map).stem
+    if res.sparse:
+        from roughsense.cli.map_tiled import write_sparse
+
+        return write_sparse(res, cfg, out, stem, args.layer, compiled, n_compiled)
     cm = res.costmap
     written = [
         save_costmap(cm, out / rf.map_costmap(stem)),

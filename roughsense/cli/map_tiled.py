@@ -42,10 +42,11 @@ def run_tiled(args) -> int:
         written.append(write_costmap_ply(cm, out / rf.layer_file(stem, args.layer, ".ply"), args.layer))
     else:
         from roughsense.io.costmap_tiles import TiledCostMap
+        from roughsense.viz.sparse_map import plot_tiled_costmap
 
-        ov = TiledCostMap(res.tiles_path).overview(args.layer)
+        tm = TiledCostMap(res.tiles_path)
         written.append(
-            plot_costmap(ov, args.layer, path=out / rf.layer_file(stem, f"{args.layer}_overview", ".png"))
+            plot_tiled_costmap(tm, args.layer, out / rf.layer_file(stem, f"{args.layer}_overview", ".png"))
         )
     s = res.summary()
     g = res.geometry
@@ -58,10 +59,54 @@ def run_tiled(args) -> int:
     if cm is None:
         print(
             f"the map has more than the cells merged into one file: the tiled cost map {res.tiles_path.name} "
-            "is the result (view / export read it); the PNG is an overview of block means"
+            "is the result (view / export read the region of its known cells); the PNG draws its main part"
         )
     elif s.get("known"):
         print(f"V_pc min {s['min']:.3f}  median {s['median']:.3f}  max {s['max']:.3f}")
+    for w in written:
+        print(f"wrote {w}")
+    return 0
+
+
+def write_sparse(
+    res, cfg, out: Path, stem: str, layer: str, compiled: float = 0.0, n_compiled: int = 0
+) -> int:
+    """The outputs of a block-sparse ``map`` result (:class:`~roughsense.core.blocks.BlockCostMap`):
+    the tiles folder (one tile per block), the config, the PNG of its main part and the PLY of
+    every block with a known cell; prints the summary."""
+    from roughsense.io import runfolder as rf
+    from roughsense.io.config_file import save_config
+    from roughsense.io.costmap_tiles import TiledCostMap, save_block_costmap, write_tiles_ply
+    from roughsense.viz.sparse_map import plot_tiled_costmap
+
+    bcm = res.costmap
+    (out / rf.map_costmap(stem)).unlink(
+        missing_ok=True
+    )  # a dense map of an earlier run would be read instead
+    folder = save_block_costmap(bcm, out / rf.map_tiles(stem))
+    tm = TiledCostMap(folder)
+    written = [folder, save_config(cfg, out / rf.CONFIG)]
+    written.append(plot_tiled_costmap(tm, layer, out / rf.layer_file(stem, layer, ".png")))
+    if tm.known_tiles():
+        written.append(write_tiles_ply(tm, out / rf.layer_file(stem, layer, ".ply"), layer))
+    s = res.summary()
+    g = bcm.geometry
+    x0, x1, y0, y1 = g.extent
+    print(
+        f"{res.source}: {s['points']} points ({s['dropped']} dropped), {s['cells']:.3g} cells in the "
+        f"{x1 - x0:.0f} m x {y1 - y0:.0f} m rectangle, {s['known']} known ({s['filled']} filled from coarse cells, "
+        f"{s['degenerate']} degenerate)"
+    )
+    print(
+        f"block-sparse: the rectangle is too large for one grid ({g.nx} x {g.ny} cells); {bcm.n_blocks} blocks "
+        f"of {bcm.block_cells} x {bcm.block_cells} cells hold the points ({bcm.stored_cells} cells stored, "
+        f"{len(tm.groups())} part(s) with known cells)"
+    )
+    if s["known"]:
+        print(
+            f"V_pc min {s['min']:.3f}  median {s['median']:.3f}  max {s['max']:.3f}   time {s['seconds']:.2f} s"
+            + (f" (of which {compiled:.1f} s compiling {n_compiled} numba kernel(s))" if n_compiled else "")
+        )
     for w in written:
         print(f"wrote {w}")
     return 0

@@ -26,11 +26,31 @@ MAX_CELLS_PER_POINT = 100
 BYTES_PER_CELL = 240
 
 
+#: Largest |coordinate| [m] of a point on Earth in any map frame (UTM northings ~1e7 m, ECEF
+#: ~6.4e6 m): beyond it a value is corrupt (e.g. a bit-flipped float), not a location.
+MAX_COORD_M = 1e8
+
+
+def dense_fits(geometry: GridGeometry, n_points: int) -> bool:
+    """Whether the dense grid ``geometry`` of ``n_points`` points is within the budget above
+    (else the whole map is made block-sparse: :mod:`roughsense.core.blocks`)."""
+    cells = geometry.size
+    return cells <= SPARSE_FLOOR_CELLS or (
+        cells <= MAX_DENSE_CELLS and cells <= MAX_CELLS_PER_POINT * n_points
+    )
+
+
+def implausible(pts: np.ndarray) -> np.ndarray:
+    """Mask of the points with a coordinate beyond :data:`MAX_COORD_M` (or not finite)."""
+    with np.errstate(invalid="ignore"):
+        return ~(np.abs(pts) <= MAX_COORD_M).all(axis=1)
+
+
 def check_dense_extent(geometry: GridGeometry, pts: np.ndarray) -> None:
     """Refuse (:class:`~roughsense.errors.PointCloudError`, with the estimate) a cloud whose dense
     grid would exceed the budget above, naming its extent and its farthest points."""
     cells, n = geometry.size, int(pts.shape[0])
-    if cells <= SPARSE_FLOOR_CELLS or (cells <= MAX_DENSE_CELLS and cells <= MAX_CELLS_PER_POINT * n):
+    if dense_fits(geometry, n):
         return
     x0, x1, y0, y1 = geometry.extent
     mx, my = np.median(pts[:, 0]), np.median(pts[:, 1])
@@ -40,8 +60,8 @@ def check_dense_extent(geometry: GridGeometry, pts: np.ndarray) -> None:
         f"{float(cells):.3g} cells at {geometry.resolution} m (~{float(cells) * BYTES_PER_CELL / 1e9:.3g} GB), "
         f"{cells / max(n, 1):.0f} cells per point; the farthest point is {far:.0f} m from the median "
         f"({mx:.1f}, {my:.1f}); refused (at most {MAX_DENSE_CELLS:.3g} cells, or {MAX_CELLS_PER_POINT} per point "
-        f"beyond {SPARSE_FLOOR_CELLS:.3g}): crop the far points, use a coarser grid.resolution or "
-        "`map --tile-size`"
+        f"beyond {SPARSE_FLOOR_CELLS:.3g}): crop the far points or use a coarser grid.resolution "
+        "(`roughsense map --whole` makes such a map block-sparse)"
     )
 
 
