@@ -4,6 +4,12 @@ Figures are made with :func:`pyplot` (the Agg backend outside Jupyter, so no dis
 inside Jupyter the inline backend, so figures display). A figure writer takes ``path=None``:
 without it the Figure is returned, with it the figure is written by :func:`save_figure`
 (atomically, at :data:`DPI`, format from the suffix), closed, and the path returned.
+
+A PNG is drawn once: the figure is rendered with Agg, cropped to its content plus
+:data:`PAD_INCHES` (what ``bbox_inches="tight"`` gives, which would draw it twice: once to
+measure, once to write) and encoded at zlib level :data:`PNG_COMPRESS_LEVEL`. A figure whose
+content reaches beyond its canvas (an artist placed outside it) and other formats are saved by
+``savefig(bbox_inches="tight")``.
 """
 
 from __future__ import annotations
@@ -12,9 +18,13 @@ import os
 import sys
 from pathlib import Path
 
+import numpy as np
+
 from roughsense.io.atomic import atomic_path
 
 DPI = 130  # saved figures [dots per inch]
+PAD_INCHES = 0.1  # margin around the content of a saved figure [in] (matplotlib's default)
+PNG_COMPRESS_LEVEL = 1  # zlib level of PNG figures: 1 is ~2x faster than 6 for ~15 % more bytes
 
 
 def pyplot():
@@ -28,11 +38,55 @@ def pyplot():
     return plt
 
 
+def render_cropped(fig, dpi: float = DPI, pad: float = PAD_INCHES) -> np.ndarray | None:
+    """The figure drawn once at ``dpi`` with Agg, cropped to its content + ``pad`` inches: uint8
+    RGB ``(h, w, 3)`` (RGBA ``(h, w, 4)`` where the figure is not opaque). None when the content
+    reaches beyond the figure's canvas (cropping cannot show what was not drawn)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    canvas = FigureCanvasAgg(fig)
+    fig.set_dpi(dpi)
+    canvas.draw()
+    box = fig.get_tightbbox(canvas.get_renderer()).padded(pad)  # inches
+    img = np.asarray(canvas.buffer_rgba())
+    h, w = img.shape[:2]
+    x0, x1 = round(box.x0 * dpi), round(box.x1 * dpi)
+    y0, y1 = round(h - box.y1 * dpi), round(h - box.y0 * dpi)  # rows from the top
+    slack = 1  # rounding of the canvas size to whole pixels
+    if x0 < -slack or y0 < -slack or x1 > w + slack or y1 > h + slack:
+        return None
+    crop = img[max(y0, 0) : min(y1, h), max(x0, 0) : min(x1, w)]
+    return crop[..., :3].copy() if (crop[..., 3] == 255).all() else crop.copy()
+
+
+def _write_png(fig, fh, dpi: float) -> bool:
+    """Write ``fig`` as PNG into the binary file ``fh`` (:func:`render_cropped`); False when it
+    cannot be cropped (nothing written)."""
+    img = render_cropped(fig, dpi)
+    if img is None:
+        return False
+    import matplotlib
+    from PIL import Image, PngImagePlugin
+
+    info = PngImagePlugin.PngInfo()
+    info.add_text("Software", f"Matplotlib version{matplotlib.__version__}, https://matplotlib.org/")
+    Image.fromarray(img).save(
+        fh, format="PNG", compress_level=PNG_COMPRESS_LEVEL, pnginfo=info, dpi=(dpi, dpi)
+    )
+    return True
+
+
 def save_figure(fig, path: str | os.PathLike, dpi: float = DPI) -> Path:
     """Write a figure atomically (format from the suffix, PNG without one) and close it."""
     p = Path(path)
+    fmt = p.suffix.lstrip(".").lower() or "png"
     with atomic_path(p) as tmp:
-        fig.savefig(tmp, dpi=dpi, bbox_inches="tight", format=p.suffix.lstrip(".") or "png")
+        done = False
+        if fmt == "png":
+            with open(tmp, "wb") as fh:
+                done = _write_png(fig, fh, dpi)
+        if not done:
+            fig.savefig(tmp, dpi=dpi, bbox_inches="tight", format=fmt)
     pyplot().close(fig)
     return p
 
@@ -42,9 +96,11 @@ def figure_png(fig, dpi: float = DPI) -> bytes:
     import io
 
     buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=dpi, bbox_inches="tight")
+    if not _write_png(fig, buf, dpi):
+        buf = io.BytesIO()
+        fig.savefig(buf, format="png", dpi=dpi, bbox_inches="tight")
     pyplot().close(fig)
     return buf.getvalue()
 
 
-__all__ = ["DPI", "pyplot", "save_figure", "figure_png"]
+__all__ = ["DPI", "PAD_INCHES", "PNG_COMPRESS_LEVEL", "pyplot", "render_cropped", "save_figure", "figure_png"]
