@@ -1,0 +1,70 @@
+"""``roughsense map`` of a map with far points end to end (issue 14 item 2): the block-sparse
+tiles folder, its PNG and PLY, then ``export`` of the result; the tiled (Dask) path drops a
+bit-flipped coordinate and draws the main part."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from roughsense.cli import main
+from roughsense.io.clouds import write_cloud
+from roughsense.io.costmap_tiles import TiledCostMap
+from tests.conftest import noisy_plane
+
+
+@pytest.fixture(scope="module")
+def far_ply(tmp_path_factory):
+    d = tmp_path_factory.mktemp("sparse_cli")
+    pts = np.vstack([noisy_plane(20, 8.0, 0.02, seed=3), [[1e5, -1e5, 0.0]], [[2.0, 1e30, 0.0]]])
+    return write_cloud(d / "far.ply", pts)
+
+
+def test_map_far_point_writes_the_block_sparse_outputs(far_ply, tmp_path, capsys):
+    out = tmp_path / "out"
+    with pytest.warns(UserWarning, match=r"dropped 1 of 20482 points with a coordinate beyond ±1e\+08 m"):
+        assert main(["map", str(far_ply), "-o", str(out)]) == 0
+    cap = capsys.readouterr()
+    assert (
+        "20481 points (1 dropped)" in cap.out
+        and "block-sparse" in cap.out
+        and "2 blocks of 256 x 256" in cap.out
+    )
+    folder = out / "far_costmap.tiles"
+    index = json.loads((folder / "index.json").read_text())
+    assert index["made"]["block_sparse"] and len(index["tiles"]) == 2
+    assert sorted(p.name for p in folder.iterdir()) == ["index.json", "tile_0_0.npz", "tile_1562_-1563.npz"]
+    assert not (out / "far_costmap.npz").exists()
+    # the PLY holds the 32 x 32 known cells (4 vertices each), the PNG is drawn
+    import open3d as o3d
+
+    mesh = o3d.io.read_triangle_mesh(str(out / "far_v_pc.ply"))
+    assert len(mesh.vertices) == 4 * 32 * 32
+    assert (out / "far_v_pc.png").stat().st_size > 10_000
+    # export reads the region of the known cells (32 x 32 + 1 m, clipped at the map's corner)
+    csv = tmp_path / "cells.csv"
+    with pytest.warns(UserWarning, match="without a known cell left out"):
+        assert main(["export", str(out), "-f", "csv", "-o", str(csv)]) == 0
+    import pandas as pd
+
+    df = pd.read_csv(csv)
+    assert int(np.isfinite(df["v_pc"]).sum()) == 1024
+
+
+def test_tiled_path_drops_a_non_earth_coordinate(far_ply, tmp_path):
+    from distributed import Client
+
+    from roughsense.app.tiles import map_tiled
+    from roughsense.config import Config
+    from roughsense.viz.sparse_map import plot_tiled_costmap
+
+    client = Client(processes=False, n_workers=1, threads_per_worker=1, dashboard_address=None)
+    with client as c, pytest.warns(UserWarning, match="dropped 1 points"):
+        res = map_tiled(far_ply, Config(), outdir=tmp_path, tile_size=16.0, client=c, progress=False)
+    assert res.n_dropped == 1 and res.n_points == 20481 and len(res.tiles) == 2 and res.costmap is None
+    tm = TiledCostMap(res.tiles_path)
+    assert len(tm.known_tiles()) == 1 and tm.known_tiles()[0].known.shape == (32, 32)
+    png = plot_tiled_costmap(tm, "v_pc", tmp_path / "ov.png")
+    assert png.stat().st_size > 10_000
