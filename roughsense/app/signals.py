@@ -125,8 +125,10 @@ class SignalGuard:
             sys.settrace(self._saved_trace)
 
     def _trace(self, frame, event, arg):
-        if self.pending is None or self._depth or unsafe_frame(frame):
+        if self.pending is None or self._depth:
             return self._trace
+        if unsafe_frame(frame):  # a new frame there: not traced line by line (its caller is)
+            return None if event == "call" else self._trace
         signum, self.pending = self.pending, None
         self._disarm()
         raise RunInterrupted(signum)

@@ -5,7 +5,9 @@ module defines ``HELP`` (one line), ``add_arguments(parser)`` and ``run(args) ->
 its heavy imports inside ``run`` so that ``roughsense --help`` stays fast.
 
 Errors of the package (:class:`~roughsense.errors.RoughSenseError`) are printed as one line and
-exit with status 2; Ctrl-C exits with 130 (``run``: SIGTERM 143, SIGHUP 129). No traceback reaches the user for bad input.
+exit with status 2, as do a full disk and an unwritable output folder (:func:`~roughsense.io.atomic.write_error`).
+SIGINT, SIGTERM and SIGHUP stop any command with exit 130, 143 or 129 and a line saying what was
+written (:mod:`roughsense.app.signals`). No traceback reaches the user for bad input.
 """
 
 from __future__ import annotations
@@ -167,14 +169,22 @@ def _apply_verbosity(quiet: bool, verbose: int) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
+    from roughsense.app.signals import SignalGuard
+
+    # SIGINT / SIGTERM / SIGHUP raise RunInterrupted (exit 130 / 143 / 129, a message, no
+    # traceback) in Python code, held while an import or a numba kernel's callback is running
+    with SignalGuard() as guard:
+        try:
+            return _main(argv, guard)
+        except KeyboardInterrupt as e:  # one that lands outside the command (parsing, imports)
+            return _interrupted(e, guard)
+
+
+def _main(argv: list[str] | None, guard) -> int:
     from roughsense.errors import RoughSenseError
 
-    try:  # the command modules are imported here: Ctrl-C during an import is no traceback either
-        parser = build_parser()
-        args = parser.parse_args(argv)
-    except KeyboardInterrupt:
-        print("interrupted", file=sys.stderr)
-        return 130
+    parser = build_parser()  # the command modules are imported here
+    args = parser.parse_args(argv)
     if not getattr(args, "command", None):
         parser.print_help()
         return 1
@@ -192,13 +202,39 @@ def main(argv: list[str] | None = None) -> int:
     except RoughSenseError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt as e:  # also RunInterrupted (SIGTERM / SIGHUP in run): its code and message
-        print(getattr(e, "message", None) or "interrupted", file=sys.stderr)
-        return int(getattr(e, "exit_code", 130))
+    except OSError as e:  # a full disk, a read-only or immutable output folder: one line, exit 2
+        from roughsense.io.atomic import write_error
+
+        if (msg := write_error(e)) is None:
+            raise
+        print(f"error: {msg}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt as e:  # RunInterrupted (any signal): its code and message
+        return _interrupted(e, guard)
     finally:
         if sys.stdout is not saved:
             sys.stdout.close()
             sys.stdout = saved
+
+
+def _interrupted(e: BaseException, guard) -> int:
+    """The message and exit code of a command stopped by a signal (130 / 143 / 129)."""
+    from roughsense.app.signals import reason
+    from roughsense.io.atomic import written_since_start
+
+    signum = getattr(e, "signum", None) or guard.received or 2
+    message = getattr(e, "message", None)
+    if not message or message == reason(signum):  # no word from the command on its outputs
+        files = written_since_start()
+        message = reason(signum) + (
+            f": stopped; {len(files)} file(s) written, each complete ({', '.join(map(str, files[:3]))}"
+            + (", ..." if len(files) > 3 else "")
+            + "), the others not written"
+            if files
+            else ": stopped, nothing written"
+        )
+    print(message, file=sys.stderr)
+    return int(getattr(e, "exit_code", 128 + int(signum)))
 
 
 if __name__ == "__main__":  # pragma: no cover

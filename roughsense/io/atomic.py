@@ -1,9 +1,12 @@
 """Atomic file writes: a half-written output never replaces a good one, and what is written
 honours the umask (``tempfile.mkstemp`` creates mode 0600; the final file gets ``0666 & ~umask``
-like any file ``open()`` creates)."""
+like any file ``open()`` creates). Every file and folder put in place is noted
+(:func:`written_since_start`: what a command stopped by a signal says it wrote), and a write that
+fails on a full disk or an unwritable folder names the target (:func:`write_error`)."""
 
 from __future__ import annotations
 
+import errno
 import os
 import re
 import shutil
@@ -11,6 +14,47 @@ import tempfile
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
+
+#: what was put in place by this process (the first ones, then only counted): a command stopped by
+#: a signal says what it wrote
+_WRITTEN: list[Path] = []
+_WRITTEN_KEEP = 1000
+
+
+def _note_written(path: Path) -> None:
+    if len(_WRITTEN) < _WRITTEN_KEEP:
+        _WRITTEN.append(path)
+
+
+def written_since_start() -> list[Path]:
+    """The files and folders this process put in place (atomically), in order (at most 1000)."""
+    return list(_WRITTEN)
+
+
+#: errors of a write that the user fixes by freeing space or choosing another folder
+WRITE_ERRNOS = {
+    errno.ENOSPC: "no space left on the device",
+    errno.EDQUOT: "disk quota exceeded",
+    errno.EFBIG: "file too large for the file system",
+    errno.EROFS: "read-only file system",
+    errno.EACCES: "permission denied",
+    errno.EPERM: "not permitted (an immutable folder?)",
+}
+
+
+def write_error(e: OSError) -> str | None:
+    """The one-line message of a write that failed because the disk is full or the folder cannot
+    be written (:data:`WRITE_ERRNOS`), naming the folder; None for any other error."""
+    what = WRITE_ERRNOS.get(e.errno) if e.errno is not None else None
+    if what is None:
+        return None
+    name = e.filename
+    where = f" in {Path(name).parent}" if name else ""
+    target = f" ({Path(name).name})" if name else ""
+    return (
+        f"cannot write{where}{target}: {what}; what was already there is unchanged "
+        "(free space, or choose another output folder with -o)"
+    )
 
 
 def current_umask() -> int:
@@ -35,10 +79,13 @@ def atomic_path(path: str | os.PathLike, suffix: str | None = None) -> Iterator[
     mode follows the umask.
     """
     p = Path(path)
-    p.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(
-        dir=p.parent, prefix=f".{p.stem}.", suffix=suffix if suffix is not None else p.suffix
-    )
+    try:
+        p.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(
+            dir=p.parent, prefix=f".{p.stem}.", suffix=suffix if suffix is not None else p.suffix
+        )
+    except OSError as e:
+        raise _named(e, p) from None
     os.close(fd)
     tmp_path = Path(tmp)
     try:
@@ -46,9 +93,22 @@ def atomic_path(path: str | os.PathLike, suffix: str | None = None) -> Iterator[
         if tmp_path.exists():
             honour_umask(tmp_path)
         os.replace(tmp_path, p)
+        _note_written(p)
+    except OSError as e:  # a full disk: name the file meant (a writer's own error has no name)
+        named = _named(e, p)
+        if named is e:
+            raise
+        raise named from e
     finally:
         if tmp_path.exists():
             tmp_path.unlink()
+
+
+def _named(e: OSError, path: Path) -> OSError:
+    """``e`` naming ``path`` when it names no file (a write to an open file on a full disk)."""
+    if e.filename is None and e.errno is not None:
+        return type(e)(e.errno, e.strerror or os.strerror(e.errno), str(path))
+    return e
 
 
 def atomic_write_text(path: str | os.PathLike, text: str) -> Path:
@@ -126,6 +186,7 @@ def commit_folder(stage: str | os.PathLike, target: str | os.PathLike) -> Path:
         t.rmdir()
     if not t.exists() and not t.is_symlink():
         os.rename(s, t)
+        _note_written(t)
         return t
     old = Path(tempfile.mkdtemp(dir=t.parent, prefix=f".{t.name}.{REPLACED_TAG}-{os.getpid()}-"))
     os.rmdir(old)
@@ -136,6 +197,7 @@ def commit_folder(stage: str | os.PathLike, target: str | os.PathLike) -> Path:
         os.rename(old, t)
         raise
     shutil.rmtree(old, ignore_errors=True)
+    _note_written(t)
     return t
 
 

@@ -174,4 +174,4 @@ def test_ctrl_c_while_importing_the_commands(monkeypatch, capsys):
 
     monkeypatch.setattr(cli, "build_parser", boom)
     assert cli.main(["run", "x"]) == 130
-    assert capsys.readouterr().err.strip() == "interrupted"
+    assert capsys.readouterr().err.strip() == "interrupted (Ctrl-C): stopped, nothing written"
