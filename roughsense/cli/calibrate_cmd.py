@@ -25,9 +25,11 @@ def add_arguments(p):
 def run(args) -> int:
     from roughsense.app.calibrate import propose_maxima
     from roughsense.io import runfolder as rf
-    from roughsense.io.atomic import atomic_write_text
+    from roughsense.io.atomic import atomic_write_text, check_file_target
     from roughsense.io.costmap_file import load_costmap
 
+    if args.output:
+        check_file_target(args.output)  # before any work: -o DIR is an error, not a traceback
     src = Path(args.source)
     path = src / rf.COSTMAP if src.is_dir() else src
     cal = propose_maxima(load_costmap(path), args.percentile, args.region)

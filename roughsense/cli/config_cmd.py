@@ -26,10 +26,12 @@ def add_arguments(p):
 def run(args) -> int:
     from roughsense.config import describe, load_config
     from roughsense.errors import ArgumentError
-    from roughsense.io.atomic import atomic_write_text
+    from roughsense.io.atomic import atomic_write_text, check_file_target
     from roughsense.io.config_file import save_config
     from roughsense.presets import preset_names, preset_path, resolve_config_path
 
+    if args.output:
+        check_file_target(args.output)  # -o DIR: a one-line error, not a traceback
     if args.preset is not None:
         if args.config:
             raise ArgumentError("give either --preset or --config, not both")

@@ -44,17 +44,46 @@ WRITE_ERRNOS = {
 
 def write_error(e: OSError) -> str | None:
     """The one-line message of a write that failed because the disk is full or the folder cannot
-    be written (:data:`WRITE_ERRNOS`), naming the folder; None for any other error."""
+    be written (:data:`WRITE_ERRNOS`), naming the file and its folder; None for any other error."""
     what = WRITE_ERRNOS.get(e.errno) if e.errno is not None else None
     if what is None:
         return None
-    name = e.filename
-    where = f" in {Path(name).parent}" if name else ""
-    target = f" ({Path(name).name})" if name else ""
-    return (
-        f"cannot write{where}{target}: {what}; what was already there is unchanged "
-        "(free space, or choose another output folder with -o)"
+    if e.filename:  # a file of a staged folder: the folder it is for
+        e = type(e)(e.errno, e.strerror, str(unstaged(e.filename)))
+    name = f" {e.filename}" if e.filename else ""
+    full = e.errno in (errno.ENOSPC, errno.EDQUOT, errno.EFBIG)
+    hint = (
+        "free space, or choose another output folder with -o"
+        if full
+        else "choose another output folder with -o"
     )
+    folder = f" in {Path(e.filename).parent}" if e.filename else ""
+    return f"cannot write{name}: {what}; the files already{folder} are unchanged ({hint})"
+
+
+def unstaged(path: str | os.PathLike) -> Path:
+    """``path`` with a staging folder (``.<name>.staging-<pid>-<random>``) read as ``<name>``."""
+    parts = [
+        m.group(1) if (m := re.match(rf"^\.(.+)\.{STAGING_TAG}-\d+-", part)) else part
+        for part in Path(path).parts
+    ]
+    return Path(*parts) if parts else Path(path)
+
+
+def check_file_target(path: str | os.PathLike, option: str = "-o") -> Path:
+    """``path`` may be written as a file: not an existing folder, no existing file among its
+    parents; else a one-line :class:`~roughsense.errors.ArgumentError` naming ``option``."""
+    from roughsense.errors import ArgumentError
+
+    p = Path(path)
+    if p.is_dir():
+        raise ArgumentError(f"{option} {p}: is a folder, expected the name of a file to write")
+    for q in p.parents:
+        if q.exists():
+            if not q.is_dir():
+                raise ArgumentError(f"{option} {p}: {q} is an existing file, not a folder")
+            break
+    return p
 
 
 def current_umask() -> int:
@@ -78,14 +107,14 @@ def atomic_path(path: str | os.PathLike, suffix: str | None = None) -> Iterator[
     On an exception the temporary file is removed and ``path`` is left as it was. The final file's
     mode follows the umask.
     """
-    p = Path(path)
+    p = check_file_target(path, "output")
     try:
         p.parent.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(
             dir=p.parent, prefix=f".{p.stem}.", suffix=suffix if suffix is not None else p.suffix
         )
-    except OSError as e:
-        raise _named(e, p) from None
+    except OSError as e:  # the folder cannot be created or written: name the file meant
+        raise _named(e, p, always=True) from None
     os.close(fd)
     tmp_path = Path(tmp)
     try:
@@ -104,9 +133,10 @@ def atomic_path(path: str | os.PathLike, suffix: str | None = None) -> Iterator[
             tmp_path.unlink()
 
 
-def _named(e: OSError, path: Path) -> OSError:
-    """``e`` naming ``path`` when it names no file (a write to an open file on a full disk)."""
-    if e.filename is None and e.errno is not None:
+def _named(e: OSError, path: Path, always: bool = False) -> OSError:
+    """``e`` naming ``path`` when it names no file (a write to an open file on a full disk), or
+    ``always`` (not the temporary file's name)."""
+    if (always or e.filename is None) and e.errno is not None:
         return type(e)(e.errno, e.strerror or os.strerror(e.errno), str(path))
     return e
 
