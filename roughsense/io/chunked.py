@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from roughsense.errors import InputFileError, PointCloudError
+from roughsense.io.error_text import error_text
 from roughsense.io.las import LAS_SUFFIXES, las_info, read_las_range
 
 #: suffixes read by range (LAS / LAZ, binary PLY / PCD, .npy)
@@ -80,7 +81,7 @@ class ChunkedCloud:
         try:
             mm = np.memmap(self.path, dtype=self.record, mode="r", offset=self.offset, shape=(self.n_points,))
         except (OSError, ValueError) as e:  # the file changed since its header was checked
-            raise InputFileError(f"{self.path} could not be read: {e}") from None
+            raise InputFileError(f"{self.path} could not be read: {error_text(e, kind=False)}") from None
         try:
             view = mm[start:stop]
             out = np.empty((stop - start, 3))
@@ -96,7 +97,7 @@ class ChunkedCloud:
             arr = np.load(self.path, allow_pickle=False, mmap_mode="r")
             return np.array(arr[start:stop, :3], dtype=np.float64)
         except (OSError, ValueError) as e:
-            raise InputFileError(f"{self.path} could not be read: {e}") from None
+            raise InputFileError(f"{self.path} could not be read: {error_text(e, kind=False)}") from None
 
 
 def _finite(pts: np.ndarray) -> tuple[np.ndarray, int]:
@@ -134,7 +135,7 @@ def chunked_cloud(path: str | os.PathLike, whole: bool = True) -> ChunkedCloud:
         try:
             arr = np.load(p, allow_pickle=False, mmap_mode="r")
         except Exception as e:
-            raise InputFileError(f"{p} is not a readable .npy array: {e}") from None
+            raise InputFileError(f"{p} is not a readable .npy array: {error_text(e, kind=False)}") from None
         if arr.dtype.fields is not None or arr.dtype.kind not in "biuf" or arr.ndim != 2 or arr.shape[1] < 3:
             raise InputFileError(
                 f"{p}: expected a numeric (n, 3) array of x, y, z, got {arr.dtype} {arr.shape}"

@@ -26,6 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from roughsense.errors import InputFileError, PointCloudError
+from roughsense.io.error_text import error_text
 
 OPEN3D_SUFFIXES = (".ply", ".pcd", ".xyz", ".xyzn", ".xyzrgb", ".pts")
 NUMPY_SUFFIXES = (".npy",)
@@ -73,7 +74,7 @@ def _read_npy(p: Path) -> np.ndarray:
         # a memory map: the header is checked against the file size before anything is read
         arr = np.load(p, allow_pickle=False, mmap_mode="r")
     except Exception as e:
-        raise InputFileError(f"{p} is not a readable .npy array: {e}") from None
+        raise InputFileError(f"{p} is not a readable .npy array: {error_text(e, kind=False)}") from None
     if not isinstance(arr, np.ndarray) or arr.dtype.fields is not None or arr.dtype.kind not in "iuf":
         raise InputFileError(
             f"{p}: expected a numeric (n, 3) array of x, y, z, got dtype {getattr(arr, 'dtype', type(arr))}"
@@ -83,7 +84,7 @@ def _read_npy(p: Path) -> np.ndarray:
     try:
         return np.array(arr[:, :3], dtype=np.float64)
     except (OSError, ValueError) as e:  # the file changed under the map
-        raise InputFileError(f"{p} could not be read: {e}") from None
+        raise InputFileError(f"{p} could not be read: {error_text(e, kind=False)}") from None
 
 
 def _read_ply_pcd(p: Path) -> tuple[np.ndarray, str]:

@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from roughsense.errors import InputFileError, PointCloudError
+from roughsense.io.error_text import error_text
 
 LAS_SUFFIXES = (".las", ".laz")
 
@@ -79,7 +80,7 @@ def _open(p: Path):
     try:
         return laspy.open(p, **kw)
     except Exception as e:  # laspy raises LaspyException, ValueError, struct errors on foreign files
-        raise InputFileError(f"{p} is not a readable LAS / LAZ file: {type(e).__name__}: {e}") from None
+        raise InputFileError(f"{p} is not a readable LAS / LAZ file: {error_text(e)}") from None
 
 
 def las_info(path: str | os.PathLike) -> LasInfo:
@@ -116,7 +117,9 @@ def _check_size(info: LasInfo) -> None:
         try:
             h = laspy.LasHeader.read_from(fh)
         except Exception as e:  # noqa: BLE001 - already read once by laspy.open: a race with a writer
-            raise InputFileError(f"{info.path}: its LAS header could not be read: {e}") from None
+            raise InputFileError(
+                f"{info.path}: its LAS header could not be read: {error_text(e, kind=False)}"
+            ) from None
     need = int(h.offset_to_point_data) + info.n_points * int(h.point_format.size)
     have = info.path.stat().st_size
     if have < need:
@@ -154,7 +157,7 @@ def read_las_range(path: str | os.PathLike, start: int, stop: int) -> np.ndarray
         except Exception as e:  # lazrs / numpy errors on damaged or cut data
             raise InputFileError(
                 f"{p}: points {start}..{stop} could not be read (a damaged or truncated file?): "
-                f"{type(e).__name__}: {e}"
+                f"{error_text(e)}"
             ) from None
     if out.shape[0] != stop - start:
         raise InputFileError(
@@ -182,7 +185,7 @@ def iter_las_chunks(path: str | os.PathLike, chunk_points: int = 1_000_000) -> I
         except Exception as e:  # lazrs / numpy errors on damaged or cut data
             raise InputFileError(
                 f"{p}: points from {done} on could not be read (a damaged or truncated file?): "
-                f"{type(e).__name__}: {e}"
+                f"{error_text(e)}"
             ) from None
     if done != n:
         raise InputFileError(f"{p}: truncated: the header declares {n} points, only {done} could be read")

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from roughsense.errors import BagError
+from roughsense.io.error_text import error_text
 
 MAGIC = b"\x89MCAP0\r\n"
 
@@ -76,7 +77,7 @@ class Ros1McapReader:
                     _, _, counts, t0, t1 = self._scan()
         except Exception as e:  # mcap raises many kinds on damaged files
             self._f.close()
-            raise BagError(f"cannot read bag {self.path} (ros1-mcap): {type(e).__name__}: {e}") from None
+            raise BagError(f"cannot read bag {self.path} (ros1-mcap): {error_text(e)}") from None
         self.ts = get_typestore(Stores.ROS1_NOETIC)
         types: dict = {}
         for sc in schemas.values():

@@ -65,6 +65,7 @@ from roughsense.io.bags.report import BagReport, tally
 from roughsense.io.bags.scans import ScanIngest
 from roughsense.io.bags.storage import TopicSummary, bag_format, open_reader, topics_of
 from roughsense.io.bags.topics import TopicPlan, resolve
+from roughsense.io.error_text import error_text
 from roughsense.io.ros.messages import stamp_ns
 from roughsense.io.ros.tf_tree import TfTree
 
@@ -108,7 +109,7 @@ class BagSource:
             raise
         except Exception as e:  # noqa: BLE001 - a damaged bag read while choosing topics (peeking messages)
             self.close()
-            raise BagError(f"cannot read bag {self.path} ({self.format}): {type(e).__name__}: {e}") from None
+            raise BagError(f"cannot read bag {self.path} ({self.format}): {error_text(e)}") from None
 
     # ---------------------------------------------------------------- metadata
     @property
@@ -265,7 +266,7 @@ class Replay:
                     self.report.truncated = f"{errors[n_errors]} (after bag time {src.position:.3f} s)"
                 break
             except Exception as e:  # a damaged chunk / page: keep what was read, report, stop
-                self.report.truncated = f"{type(e).__name__}: {e} (after bag time {src.position:.3f} s)"
+                self.report.truncated = f"{error_text(e)} (after bag time {src.position:.3f} s)"
                 break
             conn, bag_ns, raw = item
             src.position = bag_ns / 1e9
@@ -304,9 +305,7 @@ class Replay:
     def _corrupt(self, topic: str, bag_ns: int, e: Exception) -> None:
         tally(self.report.corrupt, topic)
         if len(self.report.corrupt_examples) < 10:
-            self.report.corrupt_examples.append(
-                f"{topic} at bag time {bag_ns / 1e9:.3f} s: {type(e).__name__}: {e}"
-            )
+            self.report.corrupt_examples.append(f"{topic} at bag time {bag_ns / 1e9:.3f} s: {error_text(e)}")
 
     def push(self, t_ns: int, rec) -> None:
         """Queue a record of time ``t_ns`` for emission in time order."""

@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from roughsense.errors import BagError, InputFileError
+from roughsense.io.error_text import error_text
 from roughsense.io.ros.messages import typestore
 
 #: Bag storage formats, by what :func:`bag_format` returns.
@@ -88,7 +89,7 @@ def open_reader(path: Path, fmt: str):
     try:
         reader.open()
     except Exception as e:  # rosbags raises many kinds on damaged files (ReaderError, sqlite3, struct, ...)
-        raise BagError(f"cannot read bag {path} ({fmt}): {type(e).__name__}: {e}") from None
+        raise BagError(f"cannot read bag {path} ({fmt}): {error_text(e)}") from None
     return _guarded(reader)
 
 
@@ -102,7 +103,7 @@ def _guarded(reader):
         try:
             yield from inner(*args, **kwargs)
         except Exception as e:  # noqa: BLE001 - rosbags raises many kinds on a damaged chunk / page
-            reader.read_errors.append(f"{type(e).__name__}: {e}")
+            reader.read_errors.append(error_text(e))
 
     reader.messages = messages
     return reader
