@@ -102,6 +102,9 @@ def run(args) -> int:
     out = Path(args.output)
     log = compile_log()
     snap = log.snapshot()
+    from roughsense.viz.figures import preload
+
+    preload()  # matplotlib imported on a thread while the kernels (GIL released) fit the map
     res = map_cloud(args.map, cfg, pose=args.pose, engine=args.engine)
     compiled, n_compiled = log.since(snap)
     from roughsense.io import runfolder as rf

@@ -10,12 +10,17 @@ A PNG is drawn once: the figure is rendered with Agg, cropped to its content plu
 measure, once to write) and encoded at zlib level :data:`PNG_COMPRESS_LEVEL`. A figure whose
 content reaches beyond its canvas (an artist placed outside it) and other formats are saved by
 ``savefig(bbox_inches="tight")``.
+
+:func:`preload` lets a command that draws after a long computation import matplotlib (and draw a
+throwaway figure, which loads the fonts) on a background thread meanwhile; :func:`pyplot` waits
+for it, so matplotlib is only ever used by one thread at a time.
 """
 
 from __future__ import annotations
 
 import os
 import sys
+import threading
 from pathlib import Path
 
 import numpy as np
@@ -27,8 +32,47 @@ PAD_INCHES = 0.1  # margin around the content of a saved figure [in] (matplotlib
 PNG_COMPRESS_LEVEL = 1  # zlib level of PNG figures: 1 is ~2x faster than 6 for ~15 % more bytes
 
 
+_preload: threading.Thread | None = None
+
+
+def preload() -> None:
+    """Start importing ``matplotlib.pyplot`` and drawing a small throwaway figure (title, colour
+    bar, hatch, legend: fonts and tick machinery loaded) on a daemon thread. For a command that
+    draws once its compiled kernels are done: they release the GIL, so where a core is free the
+    ~0.4 s of matplotlib's start-up cost no wall-clock time. Idempotent; a failure here is
+    silent (the figure's own import then raises it)."""
+    global _preload
+    if _preload is None and "matplotlib.pyplot" not in sys.modules:
+        _preload = threading.Thread(target=_warm, name="roughsense-preload-matplotlib", daemon=True)
+        _preload.start()
+
+
+def _warm() -> None:
+    try:
+        plt = _pyplot()
+        fig, ax = plt.subplots(figsize=(2, 1.5))
+        im = ax.imshow(np.arange(4.0).reshape(2, 2), interpolation="nearest")
+        ax.add_patch(plt.Rectangle((0, 0), 1, 1, hatch="///", facecolor="none"))
+        ax.set_title("warm\nup")
+        ax.set_xlabel("x [m]")
+        fig.colorbar(im, ax=ax).set_label("v")
+        ax.legend(handles=[plt.Rectangle((0, 0), 1, 1, label="k")], fontsize=8)
+        render_cropped(fig, 30)
+        plt.close(fig)
+    except Exception:  # noqa: BLE001 - best effort; the real figure reports any problem
+        pass
+
+
 def pyplot():
-    """``matplotlib.pyplot``, on the Agg backend unless running in a Jupyter kernel."""
+    """``matplotlib.pyplot``, on the Agg backend unless running in a Jupyter kernel (after a
+    :func:`preload` under way has finished)."""
+    t = _preload
+    if t is not None and t is not threading.current_thread():
+        t.join()
+    return _pyplot()
+
+
+def _pyplot():
     import matplotlib
 
     if "ipykernel" not in sys.modules:  # in Jupyter keep the inline backend: figures display
@@ -103,4 +147,13 @@ def figure_png(fig, dpi: float = DPI) -> bytes:
     return buf.getvalue()
 
 
-__all__ = ["DPI", "PAD_INCHES", "PNG_COMPRESS_LEVEL", "pyplot", "render_cropped", "save_figure", "figure_png"]
+__all__ = [
+    "DPI",
+    "PAD_INCHES",
+    "PNG_COMPRESS_LEVEL",
+    "preload",
+    "pyplot",
+    "render_cropped",
+    "save_figure",
+    "figure_png",
+]

@@ -58,3 +58,25 @@ def test_opaque_figures_are_rgb_pngs_and_other_formats_still_save(tmp_path):
     im = Image.open(p)
     assert im.format == "PNG" and im.mode == "RGB"
     assert save_figure(_figure(), tmp_path / "f.pdf").read_bytes()[:5] == b"%PDF-"
+
+
+def test_preload_on_a_thread_then_figures_as_usual(tmp_path):
+    """preload() imports matplotlib on a thread; pyplot() waits for it, so a figure drawn right
+    away (while the thread may still be warming up) is the same as without it."""
+    import subprocess
+    import sys
+
+    code = f"""
+import sys, threading
+from roughsense.viz import figures
+figures.preload(); figures.preload()
+assert [t.name for t in threading.enumerate()].count("roughsense-preload-matplotlib") <= 1
+fig, ax = figures.pyplot().subplots()
+ax.plot([0, 1], [1, 0])
+figures.save_figure(fig, {str(tmp_path / "p.png")!r})
+print(figures._preload.is_alive(), "matplotlib.pyplot" in sys.modules)
+"""
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0, p.stderr[-2000:]
+    assert p.stdout.split() == ["False", "True"]
+    assert Image.open(tmp_path / "p.png").size[0] > 400
