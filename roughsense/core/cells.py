@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from roughsense.core.grid import GridGeometry
-from roughsense.core.kernels.binning import bin_points, key_bounds
+from roughsense.core.kernels.binning import MAX_COORD, bin_points, key_bounds
 from roughsense.core.kernels.hashing import cell_signatures
 from roughsense.errors import PointCloudError
 
@@ -28,7 +28,7 @@ BYTES_PER_CELL = 240
 
 #: Largest |coordinate| [m] of a point on Earth in any map frame (UTM northings ~1e7 m, ECEF
 #: ~6.4e6 m): beyond it a value is corrupt (e.g. a bit-flipped float), not a location.
-MAX_COORD_M = 1e8
+MAX_COORD_M = MAX_COORD
 
 
 def dense_fits(geometry: GridGeometry, n_points: int) -> bool:
@@ -80,12 +80,20 @@ class CellCloud:
             self.points = pts
             self.starts = np.zeros(1, np.int64)
             return
-        kx0, ky0, kx1, ky1, finite = key_bounds(pts, self.resolution)
-        if not finite:
+        kx0, ky0, kx1, ky1, usable = key_bounds(pts, self.resolution)
+        if not usable:
             bad = int((~np.isfinite(pts).all(axis=1)).sum())
+            if bad:
+                raise PointCloudError(
+                    f"{bad} of {pts.shape[0]} points have a NaN or infinite coordinate: "
+                    "expected finite x, y, z [m] (drop them when reading the cloud)"
+                )
+            far = implausible(pts[:, :2])
+            first = ", ".join(f"{v:.3g}" for v in pts[np.flatnonzero(far)[0]])
             raise PointCloudError(
-                f"{bad} of {pts.shape[0]} points have a NaN or infinite coordinate: "
-                "expected finite x, y, z [m] (drop them when reading the cloud)"
+                f"{int(far.sum())} of {pts.shape[0]} points have an x or y beyond ±{MAX_COORD_M:.0e} m (not a "
+                f"location on Earth: a corrupt value, e.g. a bit-flipped float; the first: ({first})): drop them "
+                "(roughsense map does)"
             )
         self.geometry = GridGeometry.from_keys(kx0, ky0, kx1, ky1, self.resolution, frame)
         check_dense_extent(self.geometry, pts)

@@ -109,3 +109,16 @@ def test_dense_layer_access_is_a_clear_error():
         bcm["v_pc"]
     with pytest.raises(CostMapError, match="more than"):
         bcm.read(max_cells=100)
+
+
+@pytest.mark.parametrize(("x", "res"), [(1e30, 0.25), (1.5e8, 1000.0), (-3e9, 0.25)])
+def test_cell_cloud_refuses_a_non_earth_coordinate(x, res):
+    """A coordinate beyond 1e8 m is refused in one line before any cell id is computed (at a
+    coarse resolution its rectangle would look small while its keys overflow)."""
+    from roughsense.core.cells import CellCloud
+    from roughsense.errors import PointCloudError
+
+    pts = np.vstack([noisy_plane(2, 2.0, 0.01, seed=1), [[1.0, x, 0.0]]])
+    with pytest.raises(PointCloudError, match=r"1 of \d+ points have an x or y beyond ±1e\+08 m") as e:
+        CellCloud(pts, res)
+    assert "\n" not in str(e.value)

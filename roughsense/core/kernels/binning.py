@@ -9,6 +9,9 @@ import numpy as np
 from numba import njit
 
 _EXP = np.uint64(0x7FF0000000000000)  # exponent bits of a float64: all set for inf and NaN
+#: |x|, |y| [m] beyond which key_bounds reports the cloud as unusable (roughsense.core.cells.MAX_COORD_M):
+#: keys stay far inside int64 at any resolution >= 1e-9 m, so no cell id can overflow
+MAX_COORD = 1e8
 
 
 @njit(cache=True, fastmath={"nnan", "nsz"})
@@ -34,9 +37,11 @@ def _extent(pts, u):
 
 @njit(cache=True, nogil=True)
 def key_bounds(pts, res):
-    """(kx_min, ky_min, kx_max, ky_max, all_finite) of ``floor(p / res)`` over the points
-    (C-contiguous (n, 3), ``res > 0``). Division by ``res > 0`` and ``floor`` are monotone, so the
-    extreme keys are the keys of the extreme coordinates: one pass without a division."""
+    """(kx_min, ky_min, kx_max, ky_max, usable) of ``floor(p / res)`` over the points
+    (C-contiguous (n, 3), ``res > 0``); ``usable`` is False (and the keys 0) when a coordinate is
+    not finite or an x / y lies beyond :data:`MAX_COORD`. Division by ``res > 0`` and ``floor``
+    are monotone, so the extreme keys are the keys of the extreme coordinates: one pass without a
+    division."""
     if pts.shape[0] == 0:
         return (
             np.iinfo(np.int64).max,
@@ -46,7 +51,7 @@ def key_bounds(pts, res):
             True,
         )
     x0, y0, x1, y1, bad = _extent(pts, pts.view(np.uint64))
-    if bad:
+    if bad or not (max(abs(x0), abs(x1), abs(y0), abs(y1)) <= MAX_COORD):
         return 0, 0, 0, 0, False
     return (
         np.int64(math.floor(x0 / res)),
