@@ -199,13 +199,16 @@ def test_cut_overclaimed_or_text_damaged_files_never_give_phantom_points(tmp_pat
 
 # -------------------------------------------------------------------------------- any damage at all
 @st.composite
-def mutated(draw, data: bytes) -> bytes:
+def mutated(draw, data: bytes, body: int = 0) -> bytes:
+    """``data`` with 1 to 4 bit flips, byte changes, deletions, duplications, insertions or cuts;
+    at offsets from ``body`` on in half of the cases (Hypothesis favours small offsets: the header)."""
     buf = bytearray(data)
+    lo = body if body and draw(st.booleans()) else 0
     for _ in range(draw(st.integers(1, 4))):
-        if not buf:
+        if len(buf) <= lo:
             break
         how = draw(st.sampled_from(["flip", "xor_byte", "delete", "duplicate", "insert", "cut"]))
-        i = draw(st.integers(0, len(buf) - 1))
+        i = draw(st.integers(lo, len(buf) - 1))
         if how == "flip":
             buf[i] ^= 1 << draw(st.integers(0, 7))
         elif how == "xor_byte":
@@ -227,7 +230,7 @@ def test_mutated_files_read_to_the_header_count_or_are_refused(tmp_path_factory,
     tmp = tmp_path_factory.mktemp("mu")
     src = write(tmp, cloud, "src").read_bytes()
     suffix = cloud[0][0]
-    damaged = data.draw(mutated(src))
+    damaged = data.draw(mutated(src, body_start(src, suffix)))
     path = tmp / f"damaged.{suffix}"
     path.write_bytes(damaged)
     got = read_or_refuse(path)
