@@ -87,7 +87,8 @@ def damaged_copy(tmp: Path, src: Path, data, meta: bool) -> Path:
     else:
         shutil.copy(src, dst)
     f = dst / "metadata.yaml" if meta else _data_file(dst)
-    f.write_bytes(data.draw(mutated(f.read_bytes()), label=f"damaged {f.name}"))
+    raw = f.read_bytes()
+    f.write_bytes(data.draw(mutated(raw, len(raw) // 8), label=f"damaged {f.name}"))
     return dst
 
 
@@ -135,6 +136,6 @@ def test_bag_info_of_damaged_bags(tmp_path_factory, intact, fmt, data):
             text = info.to_text()
     except RoughSenseError as e:
         assert str(p) in str(e) and "\n" not in str(e), str(e)
-        event("refused")
+        event(f"refused: {str(e).replace(str(p), 'BAG')[:60]}")
         return
     assert isinstance(text, str) and text
