@@ -175,3 +175,167 @@ def test_ctrl_c_while_importing_the_commands(monkeypatch, capsys):
     monkeypatch.setattr(cli, "build_parser", boom)
     assert cli.main(["run", "x"]) == 130
     assert capsys.readouterr().err.strip() == "interrupted (Ctrl-C): stopped, nothing written"
+
+
+# -- every command (issue 14 item 3): roughsense.cli.main's SignalGuard -----------------------------
+# mode, signal name, n, then the roughsense arguments. The signal goes to this process:
+#   numba:   in the n-th Python callback of a numba-compiled kernel (numba.core.serialize's
+#            _numba_unpickle, called from inside the kernel: where Ctrl-C used to segfault map);
+#            the wrapper is compiled under numba's file name, as the real callback is
+#   import:  while open3d's compiled module is being imported (an ImportError traceback before)
+#   written: once the n-th file is put in place (the others not yet written)
+#   hang:    prints WRITING at the n-th table of a run and waits there (SIGKILL from the test)
+DRIVER_ANY = r"""
+import os, signal, sys, time
+mode, sig, at = sys.argv[1], getattr(signal, sys.argv[2]), int(sys.argv[3])
+n = {"calls": 0}
+if mode == "numba":
+    import numba.core.serialize as ser
+    real = ser._numba_unpickle
+    src = "def wrap(*a):\n    n['calls'] += 1\n    if n['calls'] == at:\n        os.kill(os.getpid(), sig)\n    return real(*a)\n"
+    ns = {"n": n, "at": at, "os": os, "sig": sig, "real": real}
+    exec(compile(src, ser.__file__, "exec"), ns)
+    ser._numba_unpickle = ns["wrap"]
+elif mode == "import":
+    import importlib.abc
+    class Hook(importlib.abc.MetaPathFinder):  # a module imported by open3d's C++ module init
+        def find_spec(self, name, path=None, target=None):
+            if name == "open3d.pybind":
+                n["calls"] = 1
+            elif n["calls"] == 1 and not name.startswith("open3d"):
+                n["calls"] = 2
+                print("SIGNAL FROM", name, file=sys.stderr)
+                os.kill(os.getpid(), sig)
+            return None
+    sys.meta_path.insert(0, Hook())
+elif mode == "written":
+    from roughsense.io import atomic
+    real = atomic._note_written
+    def note(p):
+        real(p)
+        n["calls"] += 1
+        if n["calls"] == at:
+            os.kill(os.getpid(), sig)
+    atomic._note_written = note
+elif mode == "hang":
+    from roughsense.app import pipeline
+    real_csv = pipeline._csv
+    def csv(df, path):
+        n["calls"] += 1
+        if n["calls"] == at and ".staging-" in str(path):
+            print("WRITING", flush=True)
+            time.sleep(600)
+        return real_csv(df, path)
+    pipeline._csv = csv
+from roughsense.cli import main
+sys.exit(main(sys.argv[4:]))
+"""
+
+
+def _any(mode, sig, at, *args, timeout=300):
+    env = dict(os.environ, OPENBLAS_NUM_THREADS="1", ROUGHSENSE_PROGRESS="0", PYTHONPATH=str(ROOT))
+    cmd = [sys.executable, "-c", DRIVER_ANY, mode, sig, str(at), *args]
+    return subprocess.run(cmd, capture_output=True, text=True, env=env, cwd=ROOT, timeout=timeout)
+
+
+@pytest.fixture(scope="module")
+def cloud(tmp_path_factory):
+    """A 20k-point binary PLY (read with Open3D, binned and fitted by numba kernels)."""
+    import numpy as np
+
+    from tests.synth import make_map
+
+    pts = make_map(seed=3)
+    path = tmp_path_factory.mktemp("sigcloud") / "site.ply"
+    n = len(pts)
+    header = f"ply\nformat binary_little_endian 1.0\nelement vertex {n}\nproperty double x\nproperty double y\nproperty double z\nend_header\n"
+    path.write_bytes(header.encode() + np.ascontiguousarray(pts, "<f8").tobytes())
+    return path
+
+
+def _clean(r):
+    text = r.stdout + r.stderr
+    assert "Traceback" not in text and "Error" not in text and "Open3D" not in text, r.stderr
+    assert r.returncode > 0, "killed by a signal instead of exiting"
+
+
+@pytest.mark.parametrize(("sig", "at"), [("SIGINT", 1), ("SIGTERM", 3), ("SIGHUP", 6)])
+def test_map_signal_inside_a_compiled_kernel(cloud, tmp_path, sig, at):
+    """The kernel returns, the signal is raised in Python: exit 130/143/129, no segfault."""
+    r = _any("numba", sig, at, "map", str(cloud), "-o", str(tmp_path / "m"))
+    _clean(r)
+    assert r.returncode == CODES[sig]
+    assert r.stderr.strip().endswith("stopped, nothing written")
+    assert not any((tmp_path / "m").glob("*costmap*"))
+
+
+@pytest.mark.parametrize("sig", ["SIGINT", "SIGTERM"])
+def test_map_signal_while_importing_open3d(cloud, tmp_path, sig):
+    """Held until the import is complete (no ImportError, no half-initialised Open3D), then raised."""
+    r = _any("import", sig, 0, "map", str(cloud), "--engine", "open3d", "-o", str(tmp_path / "m"))
+    _clean(r)
+    assert r.returncode == CODES[sig]
+    assert "nothing written" in r.stderr
+
+
+def test_map_signal_while_writing_names_the_complete_files(cloud, tmp_path):
+    import numpy as np
+
+    out = tmp_path / "m"
+    r = _any("written", "SIGHUP", 2, "map", str(cloud), "-o", str(out))
+    _clean(r)
+    assert r.returncode == 129
+    assert "2 file(s) written, each complete" in r.stderr
+    assert sorted(p.name for p in out.iterdir()) == ["config.yaml", "site_costmap.npz"]  # no temp file
+    with np.load(out / "site_costmap.npz") as z:  # complete: every layer loads
+        assert all(z[k].size for k in z.files)
+
+
+@pytest.fixture(scope="module")
+def complete_run(bag, tmp_path_factory):
+    """A complete run folder of ``bag`` (in process), to copy under a test's run."""
+    from roughsense.app.pipeline import run_bag
+
+    out = tmp_path_factory.mktemp("complete") / "o"
+    run_bag(bag, Config(), outdir=out)
+    return out
+
+
+def test_sigkill_while_writing_a_run_over_a_complete_one(bag, complete_run, tmp_path):
+    """The folder keeps the complete run; the killed run's staging is removed by the next run."""
+    import shutil
+
+    from roughsense.app.pipeline import run_bag
+
+    out = tmp_path / "o"
+    shutil.copytree(complete_run, out)
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    env = dict(os.environ, OPENBLAS_NUM_THREADS="1", ROUGHSENSE_PROGRESS="0", PYTHONPATH=str(ROOT))
+    cmd = [
+        sys.executable,
+        "-c",
+        DRIVER_ANY,
+        "hang",
+        "SIGKILL",
+        "3",
+        "run",
+        str(bag),
+        "-o",
+        str(out),
+        "--force",
+    ]
+    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env, cwd=ROOT)
+    try:
+        assert p.stdout.readline().strip() == "WRITING", p.stderr.read() if p.poll() is not None else ""
+        p.kill()
+        p.wait(timeout=60)
+    finally:
+        if p.poll() is None:
+            p.kill()
+    assert {q.name: q.read_bytes() for q in out.iterdir()} == before  # the complete run, untouched
+    assert [q for q in tmp_path.iterdir() if q.name.startswith(".o.staging-")], "no staging left?"
+    res = run_bag(bag, Config(), outdir=out, force=True)  # the next run removes the killed one's
+    assert [q.name for q in tmp_path.iterdir() if q.name.startswith(".o.")] == []
+    assert sorted(q.name for q in out.iterdir()) == sorted(q.name for q in res.written)
+    s = json.loads((out / "summary.json").read_text())
+    assert s["partial"] is False and s["files"] == sorted(q.name for q in out.iterdir())
