@@ -12,6 +12,8 @@ threaded (OMP / OpenBLAS / numba one thread), in this order in one invocation:
   .npz, .png, .ply and config — next to the plain Open3D script (``plain_open3d_map.py``: Open3D
   read + one ``segment_plane`` per cell + a .npy) on the same files (targets: <= 1.0 s, >= 5x the
   plain script); with ``--sizes`` other map sizes too;
+- where the time of ``roughsense map`` on the PCD goes, step by step (``map_phases.py``: start-up,
+  imports, read, bin, fit, each output), wall and CPU;
 - reading those files in-process with the binary reader and with Open3D's (points identical);
 - ``roughsense run`` on a simulated 80 s lunalab bag (``simulate_run("lunalab", 0.3, seed 0)``,
   ROS 2 sqlite3; the whole map republished every 2 s): x real time (target >= 50);
@@ -24,11 +26,15 @@ threaded (OMP / OpenBLAS / numba one thread), in this order in one invocation:
 
 Files and the previous release are cached under ``$ROUGHSENSE_BENCH_CACHE`` (default
 ``/tmp/roughsense-bench``). ``run.py`` includes these rows (``--no-process`` leaves them out).
+Each row's ``compile_s`` says how long numba compiled inside what it times, as the command
+itself reports it (``map``: "of which X s compiling"; ``run``: its notes; 0 for ``--help`` and
+``config``, which import no numba).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import re
 import resource
@@ -73,7 +79,7 @@ NEUTRAL.mkdir(exist_ok=True)
 
 def timed(argv: list[str], env: dict, repeats: int, cwd: Path = NEUTRAL) -> dict:
     """Median wall and CPU (the child's user + system) time [s] of ``repeats`` runs; the last stdout."""
-    walls, cpus, out = [], [], ""
+    walls, cpus, out, err = [], [], "", ""
     for _ in range(repeats):
         r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
         t0 = time.perf_counter()
@@ -83,8 +89,14 @@ def timed(argv: list[str], env: dict, repeats: int, cwd: Path = NEUTRAL) -> dict
         cpus.append((r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime))
         if p.returncode != 0:
             raise RuntimeError(f"{' '.join(map(str, argv))} failed ({p.returncode}):\n{p.stderr[-2000:]}")
-        out = p.stdout
-    return {"wall": float(np.median(walls)), "cpu": float(np.median(cpus)), "n": repeats, "out": out}
+        out, err = p.stdout, p.stderr
+    return {
+        "wall": float(np.median(walls)),
+        "cpu": float(np.median(cpus)),
+        "n": repeats,
+        "out": out,
+        "err": err,
+    }
 
 
 # ------------------------------------------------------------------------------------ inputs
@@ -155,7 +167,9 @@ def _which(env: dict) -> str:
 
 
 # ------------------------------------------------------------------------------------ the rows
-def _row(metric, unit, ours, ref=None, note="", better="lower", size="process"):
+def _row(metric, unit, ours, ref=None, note="", better="lower", size="process", compile_s=float("nan")):
+    """A row of the table; ``compile_s``: seconds numba compiled inside what the row times (0 for
+    a command that imports no numba, NaN where not measured)."""
     ratio = float("nan")
     if ref is not None and ours and np.isfinite(ref):
         ratio = ref / ours if better == "lower" else ours / ref
@@ -166,6 +180,7 @@ def _row(metric, unit, ours, ref=None, note="", better="lower", size="process"):
         "roughsense": ours,
         "open3d_loop": float("nan") if ref is None else ref,
         "x_faster": ratio,
+        "compile_s": compile_s,
         "note": note,
     }
 
@@ -176,8 +191,16 @@ def _verdict(value, limit, better="lower") -> str:
 
 
 def _compile_share(stdout: str) -> float:
-    m = re.search(r"of which ([\d.]+) s compiling", stdout)
-    return float(m.group(1)) if m else 0.0
+    """The compile seconds ``roughsense map`` / ``run`` / ``warmup`` report in their output (0 when
+    they report none: every kernel came from numba's cache)."""
+    total = 0.0
+    for pat in (
+        r"of which ([\d.]+) s compiling",  # map
+        r"kernel\(s\) during the replay \(([\d.]+) s\)",  # run: inside the timing table
+        r"compiled \d+ numba kernel\(s\) (?:first \(|in )([\d.]+) s",  # run before the replay; warmup
+    ):
+        total += sum(float(v) for v in re.findall(pat, stdout))
+    return total
 
 
 def run(
@@ -212,12 +235,13 @@ def run(
                     "s",
                     a["wall"],
                     None,
-                    f"{_verdict(a['wall'], 0.3)}; CPU {a['cpu']:.3f} s"
+                    f"{_verdict(a['wall'], 0.3)}; CPU {a['cpu']:.3f} s; imports no numba"
                     + (
                         f"; previous release {previous}: {b['wall']:.3f} s wall ({b['wall'] / a['wall']:.2f}x)"
                         if b
                         else ""
                     ),
+                    compile_s=0.0,
                 )
             )
 
@@ -245,7 +269,7 @@ def run(
                     if prev_env
                     else None
                 )
-                comp = _compile_share(a["out"])
+                comp = _compile_share(a["out"] + a["err"])
                 rows.append(
                     _row(
                         f"roughsense map {name} binary {fmt.upper()}: whole process (wall) vs plain Open3D script",
@@ -254,15 +278,17 @@ def run(
                         o["wall"],
                         f"{_verdict(a['wall'], 1.0)}; x faster {_verdict(o['wall'] / a['wall'], 5.0, 'higher')}; "
                         f"CPU {a['cpu']:.2f} s (plain script CPU {o['cpu']:.2f} s, {o['cpu'] / a['cpu']:.1f}x); "
-                        f"start-up to the last file (.npz, .png, .ply, config); compile {comp:.1f} s"
+                        "start-up to the last file (.npz, .png, .ply, config)"
                         + (
                             f"; previous release {previous}: {b['wall']:.2f} s wall, CPU {b['cpu']:.2f} s "
                             f"({b['wall'] / a['wall']:.2f}x)"
                             if b
                             else ""
                         ),
+                        compile_s=comp,
                     )
                 )
+        rows += phase_rows(files[sizes[0]]["pcd"], work, n)
         rows += read_rows(files[sizes[0]], n)
 
         # -- run: the simulated bag, ours and the previous release
@@ -293,6 +319,7 @@ def run(
                     else ""
                 ),
                 better="higher",
+                compile_s=_compile_share(a["out"] + a["err"]),
             )
         )
 
@@ -311,6 +338,7 @@ def run(
                 w["wall"],
                 None,
                 f"{w['out'].strip()}; make setup runs it",
+                compile_s=_compile_share(w["out"]),
             )
         )
         rows.append(
@@ -319,13 +347,52 @@ def run(
                 "s",
                 m["wall"],
                 cold["wall"],
-                f"compile {_compile_share(m['out']):.1f} s after the warm-up; reference column: the same on an "
-                f"empty cache without the warm-up, of which {_compile_share(cold['out']):.1f} s compiling "
-                "(said in its output, as here)",
+                f"compile column: after the warm-up; reference column: the same on an empty cache without "
+                f"the warm-up, of which {_compile_share(cold['out']):.1f} s compiling (said in its output); "
+                f"cold - warm = {cold['wall'] - m['wall']:.1f} s",
+                compile_s=_compile_share(m["out"]),
             )
         )
     finally:
         shutil.rmtree(work, ignore_errors=True)
+    return rows
+
+
+def phase_rows(path: Path, work: Path, n: int) -> list[dict]:
+    """Where the time of ``roughsense map`` goes (``map_phases.py``: the real command with its
+    steps timed), median over ``n`` processes: wall and process CPU per step [ms]."""
+    argv = [sys.executable, str(HERE / "map_phases.py"), str(path), str(work / "phases")]
+    runs = []
+    for _ in range(n):
+        p = subprocess.run(argv, env=_env(), capture_output=True, text=True, cwd=NEUTRAL)
+        if p.returncode != 0:
+            raise RuntimeError(f"map_phases.py failed ({p.returncode}):\n{p.stderr[-2000:]}")
+        runs.append(json.loads(p.stdout.strip().splitlines()[-1]))
+    names = [s[0] for s in runs[0]["steps"]]
+    rows = []
+    for name in names:
+        w = [next((s[1] for s in r["steps"] if s[0] == name), np.nan) for r in runs]
+        c = [next((s[2] for s in r["steps"] if s[0] == name), np.nan) for r in runs]
+        cpu = float(np.nanmedian(c)) if np.isfinite(c).any() else float("nan")
+        rows.append(
+            _row(
+                f"roughsense map {path.name}: step '{name}' (wall)",
+                "ms",
+                float(np.nanmedian(w)) * 1e3,
+                None,
+                f"CPU {cpu * 1e3:.0f} ms (process: helper threads included); median of {n} processes; "
+                "benchmarks/map_phases.py",
+            )
+        )
+    rows.append(
+        _row(
+            f"roughsense map {path.name}: all steps in the process (wall)",
+            "ms",
+            float(np.median([r["in_process_wall"] for r in runs])) * 1e3,
+            None,
+            f"CPU {np.median([r['in_process_cpu'] for r in runs]) * 1e3:.0f} ms; interpreter start-up not included",
+        )
+    )
     return rows
 
 
@@ -370,8 +437,10 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     rows = run(args.quick, args.previous or None, args.repeats, tuple(args.sizes.split(",")))
     for r in rows:
+        c = r["compile_s"]
         print(
-            f"{r['metric'][:78]:78s} {r['roughsense']:9.3g} {r['unit']:7s} ref {r['open3d_loop']:9.3g}  {r['note']}"
+            f"{r['metric'][:78]:78s} {r['roughsense']:9.3g} {r['unit']:7s} ref {r['open3d_loop']:9.3g}  "
+            f"compile {'-' if not np.isfinite(c) else f'{c:.2f}'} s  {r['note']}"
         )
     return 0
 

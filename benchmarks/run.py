@@ -34,6 +34,10 @@ a simulated bag (x real time), the first run after an install (empty numba cache
 the previous release (``--previous REV``) in the same invocation. ``roughsense warmup`` runs
 first, so no compilation lands in a timing row; the header says whether any did.
 
+Every row says in its ``compile [s]`` column how long numba spent compiling inside the section it
+times (0: none, the kernels came from the disk cache; "-": not measured, e.g. Open3D-only rows;
+the whole-process rows: what the command itself reported, or the warm / cold difference).
+
 Times are wall-clock (``perf_counter``) and, for the per-update rows, also the thread's CPU time
 (``thread_time``), which leaves out the time the process was preempted by other work on the
 machine. Target rows say whether the target is met in this run. Ratios ("x faster") are
@@ -142,7 +146,13 @@ def worker_ours(name: str, n_poses: int, passes: int, quick: bool) -> dict:
     compute_roughness(pts[:20000], cfg)
     log = compile_log()  # numba compilations from here on land in the timed sections: reported
     snap = log.snapshot()
-    out: dict = {"points": int(pts.shape[0])}
+    out: dict = {"points": int(pts.shape[0]), "compile": {}}
+    sec = [log.snapshot()]
+
+    def section(name: str) -> None:  # numba compile seconds inside the section just timed
+        out["compile"][name] = log.since(sec[0])[0]
+        sec[0] = log.snapshot()
+
     base = _peak_reset()
     out["rss_map_mb"] = base / 2**20
 
@@ -189,6 +199,7 @@ def worker_ours(name: str, n_poses: int, passes: int, quick: bool) -> dict:
     out["update_after_reingest_ms"] = (time.perf_counter() - t0) * 1e3
     out["misses_after_reingest"] = pred.cache.misses - m0
     del pred
+    section("update")
 
     # whole-map pass from raw points (binning + fits + coarse fill); its own extra peak memory
     reps = 3
@@ -223,6 +234,7 @@ def worker_ours(name: str, n_poses: int, passes: int, quick: bool) -> dict:
         compute_roughness(pts, par, engine="batched")
         tw.append(time.perf_counter() - t0)
     out["whole_nofill_par_s"] = float(np.median(tw))
+    section("whole")
     out["whole_cells_ok"] = int(whole.stats["ok"])
     out["whole_cells_known"] = int(whole.stats["known"])
 
@@ -244,6 +256,7 @@ def worker_ours(name: str, n_poses: int, passes: int, quick: bool) -> dict:
         out[key + "_rls_predict"] = _stats(np.array(tr) * 1e3)
         out[key + "_cells"] = int(layer.size)
         assert np.array_equal(buf, rls.predict(layer), equal_nan=True)
+    section("correct")
     # the global grid for the correction suite below (float32 layers, a few MB)
     g_vpc, g_slope, g_index0 = (
         whole.v_pc.astype(np.float32),
@@ -266,9 +279,11 @@ def worker_ours(name: str, n_poses: int, passes: int, quick: bool) -> dict:
     out["agree_median_rel"] = float(np.median(rel))
     out["agree_p90_rel"] = float(np.percentile(rel, 90))
     out["agree_cells"] = int(both.sum())
+    section("agree")
 
     # the real per-update correction: the estimator's suite sequence along a longer drive
     out["suite"] = suite_drive(cfg, pts, path, g_vpc, g_slope, g_index0, quick)
+    section("suite")
     out["compile_s"], out["compile_n"] = log.since(snap)
     out["compile_names"] = log.names[-10:] if out["compile_n"] else []
     return out
@@ -373,10 +388,13 @@ def size_rows(name: str, o: dict, b: dict) -> list[dict]:
     n = o["points"]
     rows = []
 
-    def add(metric, unit, ours, ref=None, better="lower", note=""):
+    comp = o.get("compile", {})
+
+    def add(metric, unit, ours, ref=None, better="lower", note="", section="update"):
         ratio = float("nan")
         if ref is not None and ours and np.isfinite(ref):
             ratio = ref / ours if better == "lower" else ours / ref
+        c = sum(comp.values()) if section == "all" else comp.get(section, float("nan"))
         rows.append(
             {
                 "size": name,
@@ -385,6 +403,7 @@ def size_rows(name: str, o: dict, b: dict) -> list[dict]:
                 "roughsense": ours,
                 "open3d_loop": float("nan") if ref is None else ref,
                 "x_faster": ratio,
+                "compile_s": c,
                 "note": note,
             }
         )
@@ -447,6 +466,7 @@ def size_rows(name: str, o: dict, b: dict) -> list[dict]:
         better="higher",
         note=f"from raw points, per-cell RMSE of the {o['whole_cells_ok']} cells with >= "
         f"min_points (the loop's work: no coarse fill){ext}",
+        section="whole",
     )
     add(
         "whole map vs o3d p=1.0",
@@ -455,6 +475,7 @@ def size_rows(name: str, o: dict, b: dict) -> list[dict]:
         n / b["whole_s_p1"] / 1e6,
         better="higher",
         note="same number of RANSAC hypotheses (100) per cell" + (ext if s1[0] < s1[1] else ""),
+        section="whole",
     )
     add(
         "whole map (CPU) vs adaptive o3d",
@@ -463,6 +484,7 @@ def size_rows(name: str, o: dict, b: dict) -> list[dict]:
         n / b["whole_cpu_s_default"] / 1e6,
         better="higher",
         note="thread CPU time (leaves out preemption)",
+        section="whole",
     )
     add(
         "whole map (CPU) vs o3d p=1.0",
@@ -471,6 +493,7 @@ def size_rows(name: str, o: dict, b: dict) -> list[dict]:
         n / b["whole_cpu_s_p1"] / 1e6,
         better="higher",
         note="thread CPU time, same number of hypotheses",
+        section="whole",
     )
     import numba
 
@@ -481,12 +504,14 @@ def size_rows(name: str, o: dict, b: dict) -> list[dict]:
         n / b["whole_s_p1"] / 1e6,
         better="higher",
         note="roughness.threads = 0 (every core; bit-identical maps) against the single-threaded loop",
+        section="whole",
     )
     add(
         "whole map with coarse fill",
         "Mpts/s",
         n / o["whole_s"] / 1e6,
         note=f"the default map: {o['whole_cells_known']} cells known (CPU: {n / o['whole_cpu_s'] / 1e6:.2f} Mpts/s)",
+        section="whole",
     )
     c = o["correct_map"]
     add(
@@ -497,6 +522,7 @@ def size_rows(name: str, o: dict, b: dict) -> list[dict]:
         note=f"{o['correct_map_cells']} cells, apply_correction (p95 {c['p95']:.3f} ms): the paper's "
         "2-parameter correction alone, not what the estimator runs now (the suite: rows below); "
         "reference column: Rls.predict (allocating)",
+        section="correct",
     )
     su = o["suite"]
     for label, v in su["variants"].items():
@@ -510,6 +536,7 @@ def size_rows(name: str, o: dict, b: dict) -> list[dict]:
             f"correction alone p95 {corr['p95']:.3f} ms; p95 of each drive "
             f"{' / '.join(f'{x:.2f}' for x in t['p95_reps'])} ms ({su['reps']} drives x {su['timed']} "
             f"updates after {su['warm']} warm-up); far band publishes {v['far_model']}",
+            section="suite",
         )
     add(
         "peak memory (extra)",
@@ -519,6 +546,7 @@ def size_rows(name: str, o: dict, b: dict) -> list[dict]:
         note=f"above the loaded map ({o['rss_map_mb']:.0f} MB RSS), the whole worker (ingest, re-ingest, "
         f"updates, whole-map passes, correction); peak RSS ours {o['peak_rss_mb']:.0f} MB, "
         f"loop {b['peak_rss_mb']:.0f} MB",
+        section="all",
     )
     add(
         "peak memory (extra), whole-map pass",
@@ -526,12 +554,14 @@ def size_rows(name: str, o: dict, b: dict) -> list[dict]:
         o["whole_peak_extra_mb"],
         note="compute_roughness from raw points (binned copy, cell ranges, fits, coarse fill)"
         + ("; " + _verdict(o["whole_peak_extra_mb"], 500.0, " MB") if name == "16M" else ""),
+        section="whole",
     )
     add(
         "agreement with open3d engine",
         "median rel. RMSE diff",
         o["agree_median_rel"],
         note=f"{o['agree_cells']} cells around the drive (target <= 0.05); p90 {o['agree_p90_rel']:.3f}",
+        section="agree",
     )
     return rows
 
@@ -824,18 +854,18 @@ def write_tables(rows: list[dict], header: str, corr: list[dict] | None = None) 
     from roughsense.io.atomic import atomic_write_text
 
     df = pd.DataFrame(
-        rows, columns=["size", "metric", "unit", "roughsense", "open3d_loop", "x_faster", "note"]
+        rows, columns=["size", "metric", "unit", "roughsense", "open3d_loop", "x_faster", "compile_s", "note"]
     )
     csv = atomic_write_text(
         RESULTS / "bench.csv", "".join(f"# {h}\n" for h in header.splitlines()) + df.to_csv(index=False)
     )
     lines = [f"> {h}  " for h in header.splitlines()] + [""]
-    lines.append("| size | metric | unit | roughsense | plain Open3D loop | x faster | note |")
-    lines.append("|---|---|---|---:|---:|---:|---|")
+    lines.append("| size | metric | unit | roughsense | plain Open3D loop | x faster | compile [s] | note |")
+    lines.append("|---|---|---|---:|---:|---:|---:|---|")
     for r in rows:
         lines.append(
             f"| {r['size']} | {r['metric']} | {r['unit']} | {_fmt(r['roughsense'])} | "
-            f"{_fmt(r['open3d_loop'])} | {_fmt(r['x_faster'])} | {r['note']} |"
+            f"{_fmt(r['open3d_loop'])} | {_fmt(r['x_faster'])} | {_fmt_compile(r.get('compile_s'))} | {r['note']} |"
         )
     if corr:
         dc = pd.DataFrame(corr, columns=CORRECTION_COLUMNS)
@@ -872,12 +902,23 @@ def print_correction_table(corr: list[dict]) -> None:
         )
 
 
+def _fmt_compile(v) -> str:
+    """The compile column: seconds numba spent compiling inside the row's timed section ("0" when
+    none, "-" where not measured, e.g. the Open3D-only rows)."""
+    if v is None or not np.isfinite(v):
+        return "-"
+    return "0" if v == 0 else f"{v:.2f}"
+
+
 def print_table(rows: list[dict]) -> None:
-    print(f"{'size':6s} {'metric':42s} {'unit':12s} {'roughsense':>11s} {'o3d loop':>10s} {'x faster':>9s}")
+    print(
+        f"{'size':6s} {'metric':42s} {'unit':12s} {'roughsense':>11s} {'o3d loop':>10s} {'x faster':>9s} "
+        f"{'compile s':>9s}"
+    )
     for r in rows:
         print(
             f"{r['size']:6s} {r['metric'][:42]:42s} {r['unit'][:12]:12s} {_fmt(r['roughsense']):>11s} "
-            f"{_fmt(r['open3d_loop']):>10s} {_fmt(r['x_faster']):>9s}"
+            f"{_fmt(r['open3d_loop']):>10s} {_fmt(r['x_faster']):>9s} {_fmt_compile(r.get('compile_s')):>9s}"
         )
 
 
