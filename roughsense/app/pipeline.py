@@ -152,8 +152,8 @@ class RunResult:
     def _write_into(self, out: Path, plots: bool) -> list[Path]:
         w: list[Path] = []
         w.append(save_config(self.cfg, out / rf.CONFIG))
-        w.append(_csv(self.updates, out / rf.UPDATES))
-        w.append(_csv(self.predictions, out / rf.PREDICTIONS))
+        w.append(self._log_csv("updates", out / rf.UPDATES))
+        w.append(self._log_csv("predictions", out / rf.PREDICTIONS))
         w.append(_csv(self.trajectory, out / rf.TRAJECTORY))
         w.append(_csv(self.timing, out / rf.TIMING))
         cm = self.costmap.cropped_to_known()  # the known area + 1 m, not the map's growth padding
@@ -193,6 +193,19 @@ class RunResult:
         summary["files"] = sorted({p.name for p in w} | {rf.SUMMARY})
         w.append(atomic_write_text(out / rf.SUMMARY, json.dumps(summary, indent=2)))
         return w
+
+    def written_path(self, name: str) -> Path:
+        """The path of output ``name`` written by the last :meth:`write`."""
+        return next(p for p in self.written if p.name == name)
+
+    def _log_csv(self, table: str, path: Path) -> Path:
+        """updates.csv / predictions.csv: copied from the spool the log streamed to (constant
+        memory), or (no spool, or no update) formatted from the records in memory."""
+        log = self.estimator.updates
+        if log.spool is not None and log:
+            log.flush()
+            return log.spool.copy_to(table, path)
+        return _csv(self.updates if table == "updates" else self.predictions, path)
 
     def _write_imu_only_plots(self, out: Path) -> list[Path]:
         """maps.png and costmap_v_imu.ply of an IMU-only run (observed cells, heights from poses)."""
@@ -247,16 +260,24 @@ def run_records(
     stop_on_error: bool = False,
     imu_only: bool = False,
     signals: StopSignals | None = None,
+    spool=None,
 ) -> RunResult:
     """Feed records (in time order) through a new Estimator. Ctrl-C or an error midway gives a
     partial result (``partial=True``) instead of losing what was processed; the error is re-raised
     after the outputs are written by the caller only if ``stop_on_error``. ``imu_only``: no cloud
     will come; update on cell changes anyway and observe V_imu along the path. ``signals``: an
-    installed :class:`StopSignals`, checked between records (the replay stops there, partial)."""
+    installed :class:`StopSignals`, checked between records (the replay stops there, partial).
+    ``spool``: a folder (or a :class:`~roughsense.io.logspool.LogSpool`) the update and
+    prediction logs stream to while the run goes (memory stays flat over a long run; the folder
+    is removed when the result is released); None keeps them in memory."""
     from roughsense.app.progress import bar
 
     cfg = cfg or Config()
-    est = Estimator(cfg, engine)
+    if spool is not None and not hasattr(spool, "add"):
+        from roughsense.io.logspool import LogSpool
+
+        spool = LogSpool(spool, remove=True)
+    est = Estimator(cfg, engine, spool=spool)
     est.observe_only = bool(imu_only)
     res = RunResult(est, cfg, source)
     t0 = time.perf_counter()
@@ -352,6 +373,13 @@ def run_bag(
                 signals.received,
                 f"{SIGNAL_REASONS[signals.received]} before the replay started: nothing written",
             )
+        spool = None
+        if outdir is not None:  # the logs stream to a hidden folder beside the outputs
+            from roughsense.io.atomic import make_staging
+            from roughsense.io.logspool import LogSpool
+
+            spool = LogSpool(make_staging(outdir), remove=True)
+            stack.callback(spool.release)  # the tables are gone unless written (below)
         with open_bag(path, cfg.bag) as bag:
             cfg = _resolved(cfg, bag)
             res = run_records(
@@ -363,6 +391,7 @@ def run_bag(
                 engine=engine,
                 imu_only=not bag.has_cloud,
                 signals=signals,
+                spool=spool,
             )
             res.problems = list(bag.report.warnings()) + res.problems
             res.notes = list(bag.report.notes())
@@ -373,6 +402,13 @@ def run_bag(
             first = signals.received
             try:
                 res.write(outdir)
+                if spool is not None:  # read from the run folder from now on; the spool removed
+                    spool.release(
+                        {
+                            "updates": res.written_path(rf.UPDATES),
+                            "predictions": res.written_path(rf.PREDICTIONS),
+                        }
+                    )
             except BaseException as e:
                 # a library may turn the KeyboardInterrupt into another error (open3d's import
                 # raises ImportError): what counts is that the handler raised

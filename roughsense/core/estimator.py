@@ -36,6 +36,7 @@ from roughsense.core.models.footprint import footprint_layers, footprint_offsets
 from roughsense.core.models.suite import SUITE_LAYERS, CorrectionSuite, cell_keys64
 from roughsense.core.predictor import LocalPredictor
 from roughsense.core.records import CloudMap, ImuBatch, ImuSample, Pose, Speed
+from roughsense.core.runlog import Track, UpdateLog
 from roughsense.core.vibration import ImuScorer, observe_cell
 
 GLOBAL_LAYERS = (
@@ -127,7 +128,10 @@ class UpdateRecord:
 class Estimator:
     """Online vibration cost map: feed records in time order, read ``costmap`` and ``updates``."""
 
-    def __init__(self, cfg: Config | None = None, engine: str | None = None):
+    def __init__(self, cfg: Config | None = None, engine: str | None = None, spool=None):
+        """``spool``: where the update log goes every 256 updates instead of growing in memory
+        (:class:`~roughsense.core.runlog.UpdateLog`; e.g. :class:`roughsense.io.logspool.LogSpool`);
+        None keeps every record in :attr:`updates`."""
         self.cfg = cfg or Config()
         self.predictor = LocalPredictor(self.cfg, engine)
         self.scorer = ImuScorer(self.cfg.imu)
@@ -136,8 +140,8 @@ class Estimator:
         self.models: tuple[Model, ...] = self.suite.models
         g = self.cfg.grid
         self.costmap = CostMap.empty(GridGeometry(g.resolution, (0, 0), (0, 0), g.frame), GLOBAL_LAYERS)
-        self.updates: list[UpdateRecord] = []
-        self.trajectory: list[tuple[float, float, float, float]] = []
+        self.updates = UpdateLog(self._frames, BLOCKS, spool)
+        self.trajectory = Track()
         self.problems: list[str] = []
         self.speed = 0.0
         self.pose: Pose | None = None
@@ -393,32 +397,55 @@ class Estimator:
 
     # -- tables ----------------------------------------------------------------------------
     def update_table(self):
-        import pandas as pd
-
-        return pd.DataFrame([u.row() for u in self.updates])
+        """One row per update (all of them: read back from the spool if the log has one)."""
+        if self.updates.spool is not None and self.updates:
+            self.updates.flush()
+            return self.updates.spool.table("updates")
+        return self._update_frame(list(self.updates))
 
     def prediction_table(self):
         """One row per (update, cell around the rover): the predictions made at that update."""
+        if self.updates.spool is not None and self.updates:
+            self.updates.flush()
+            return self.updates.spool.table("predictions")
+        return self._prediction_frame(list(self.updates))
+
+    def _frames(self, records: list):
+        """The (updates, predictions) tables of ``records`` (what the spool receives)."""
+        u = self._update_frame(records)
+        # the whole log's first update never has a cell left: its columns are float (NaN), and
+        # so they are in every part of it
+        u["left_kx"] = u["left_kx"].astype(np.float64)
+        u["left_ky"] = u["left_ky"].astype(np.float64)
+        return u, self._prediction_frame(records)
+
+    @staticmethod
+    def _update_frame(records: list):
+        import pandas as pd
+
+        return pd.DataFrame([u.row() for u in records])
+
+    def _prediction_frame(self, records: list):
         import pandas as pd
 
         names = [f"v_{m.key}" for m in self.models if m is not Model.PC]
-        if not self.updates:
+        if not records:
             return pd.DataFrame(
                 columns=["update", "t", "kx", "ky", "v_pc", "v_corrected", "v_std", "model", *names]
             )
-        n = [u.pred_kx.size for u in self.updates]
-        allm = np.concatenate([u.pred_models.reshape(len(self.models), -1) for u in self.updates], axis=1)
+        n = [u.pred_kx.size for u in records]
+        allm = np.concatenate([u.pred_models.reshape(len(self.models), -1) for u in records], axis=1)
         extra = {f"v_{m.key}": allm[i] for i, m in enumerate(self.models) if m is not Model.PC}
         return pd.DataFrame(
             {
-                "update": np.repeat([u.index for u in self.updates], n),
-                "t": np.repeat([u.t for u in self.updates], n),
-                "kx": np.concatenate([u.pred_kx for u in self.updates]),
-                "ky": np.concatenate([u.pred_ky for u in self.updates]),
-                "v_pc": np.concatenate([u.pred_v_pc for u in self.updates]),
-                "v_corrected": np.concatenate([u.pred_v_corrected for u in self.updates]),
-                "v_std": np.concatenate([u.pred_v_std for u in self.updates]),
-                "model": np.concatenate([u.pred_model for u in self.updates]),
+                "update": np.repeat([u.index for u in records], n),
+                "t": np.repeat([u.t for u in records], n),
+                "kx": np.concatenate([u.pred_kx for u in records]),
+                "ky": np.concatenate([u.pred_ky for u in records]),
+                "v_pc": np.concatenate([u.pred_v_pc for u in records]),
+                "v_corrected": np.concatenate([u.pred_v_corrected for u in records]),
+                "v_std": np.concatenate([u.pred_v_std for u in records]),
+                "model": np.concatenate([u.pred_model for u in records]),
                 **extra,
             }
         )
@@ -426,16 +453,17 @@ class Estimator:
     def trajectory_table(self):
         import pandas as pd
 
-        return pd.DataFrame(self.trajectory, columns=["t", "x", "y", "z"])
+        return pd.DataFrame(self.trajectory.array(), columns=["t", "x", "y", "z"])
 
     def timing_table(self):
         """Per-block time per update [us]: mean, std, median, p95 (like the paper's Table I)."""
         import pandas as pd
 
         rows = []
-        upd = [u for u in self.updates if u.left_kx is not None]
-        for b in BLOCKS:
-            v = np.array([u.timing_us.get(b, np.nan) for u in upd], float)
+        has_left, times = self.updates.timing()
+        times = times[has_left]
+        for i, b in enumerate(BLOCKS):
+            v = times[:, i]
             v = v[np.isfinite(v)]
             rows.append(
                 {
@@ -451,7 +479,7 @@ class Estimator:
         rows.append(
             {
                 "block": "total",
-                "n": len(upd),
+                "n": int(has_left.sum()),
                 "mean_us": tot,
                 "std_us": np.nan,
                 "median_us": np.nan,
