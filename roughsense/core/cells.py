@@ -128,8 +128,11 @@ class CellCloud:
         lattice keys of ``geometry``'s cells.
         """
         gkx, gky = geometry.keys()
-        gkx = gkx.ravel()
-        gky = gky.ravel()
+        return self.ranges_of(gkx.ravel(), gky.ravel(), factor)
+
+    def ranges_of(self, gkx: np.ndarray, gky: np.ndarray, factor: int = 1):
+        """:meth:`ranges` of the cells with lattice keys ``(gkx, gky)`` (flat int64) of the
+        lattice ``factor`` times coarser: only those cells, wherever they lie."""
         C = gkx.shape[0]
         own = self.geometry
         if factor == 1:

@@ -321,22 +321,12 @@ def fill_from_coarse(
         return filled
     kx, ky = (a.ravel() for a in geometry.keys())  # noqa: SIM118 - GridGeometry.keys(), not a dict
     ckx, cky = np.floor_divide(kx[need], f), np.floor_divide(ky[need], f)
-    coarse = GridGeometry.from_keys(
-        int(ckx.min()), int(cky.min()), int(ckx.max()), int(cky.max()), g.resolution * f, g.frame
-    )
-    # only the coarse cells that some sparse fine cell needs
-    lin = (cky - coarse.index0[1]) * coarse.nx + (ckx - coarse.index0[0])
-    uniq, inv = np.unique(lin, return_inverse=True)
-    _, rbeg, rend, gkx, gky = cloud.ranges(coarse, factor=f)
-    per = f * f
-    sel_r = (uniq[:, None] * per + np.arange(per)[None, :]).ravel()
-    ranges = (
-        np.arange(0, uniq.size * per + 1, per, dtype=np.int64),
-        rbeg[sel_r],
-        rend[sel_r],
-        gkx[uniq],
-        gky[uniq],
-    )
+    # only the coarse cells that some sparse fine cell needs (row-major, as over their rectangle)
+    x0, y0 = int(ckx.min()), int(cky.min())
+    w = int(ckx.max()) - x0 + 1
+    uniq, inv = np.unique((cky - y0) * w + (ckx - x0), return_inverse=True)
+    inv = inv.ravel()
+    ranges = cloud.ranges_of(uniq % w + x0, uniq // w + y0, factor=f)
     cfits = fit(cloud, ranges, np.full(uniq.size, zr), cell_min_mode, cfg, resolution=g.resolution * f)
     ok = cfits.status[inv] == Status.OK
     idx = np.flatnonzero(need)[ok]
