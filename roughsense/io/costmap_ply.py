@@ -84,7 +84,8 @@ def cell_mesh(costmap, layer: str = "v_pc", include_unknown: bool = True, vmin=N
     if vmin is None:
         vmin, vmax = (0.0, 1.0) if layer in SCORE_LAYERS else (np.nanmin(val), np.nanmax(val))
     cols = np.repeat(layer_colors(val, vmin, vmax), 4, axis=0)
-    normals = np.repeat(quad_normals(quads), 4, axis=0)
+    normals = np.zeros_like(verts)
+    normals[:, 2] = 1.0  # flat counter-clockwise squares: quad_normals gives exactly +z
     return CellMesh(verts, normals, cols, tris)
 
 

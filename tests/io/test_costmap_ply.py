@@ -82,6 +82,18 @@ def test_header_sizes_and_values(tmp_path):
     np.testing.assert_array_equal(rgb[~k], 191)  # 0.75 * 255 = 191.25 -> 191
 
 
+def test_cell_normals_are_those_of_their_quads():
+    from roughsense.core.mesh import cell_quads
+    from roughsense.io.costmap_ply import cell_mesh
+
+    cm = _map(2)
+    m = cell_mesh(cm)
+    g, keep = cm.geometry, np.isfinite(cm["z"])
+    xc, yc = g.centers()
+    q = cell_quads(xc[keep], yc[keep], cm["z"][keep].astype(np.float64), g.resolution / 2)
+    np.testing.assert_array_equal(m.normals, np.repeat(quad_normals(q), 4, axis=0))
+
+
 def test_color_rounding_and_normals_by_hand():
     np.testing.assert_array_equal(
         color_bytes([[0.0, 1.0, 0.5], [-0.2, 1.3, 2.5 / 255]]), [[0, 255, 128], [0, 255, 3]]
