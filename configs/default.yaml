@@ -7,7 +7,7 @@ grid:  # Grid geometry and the point selection for each cell.
   height_cut: 1.0  # [m] ignore points higher than this above the rover (whole-map mode: above the cell's lowest point)
   min_points: 10  # [points] a cell with fewer points gets no value of its own (unknown)
   fill_from_coarse: true  # [-] give sparse cells the value of the coarser cell they lie in, flagged
-  coarse_factor: 4  # [cells] edge of the coarser fill cell, in fine cells (at most 64)
+  coarse_factor: 4  # [cells] edge of the coarser fill cell, in fine cells (at most 16)
   frame: map  # [-] frame id of the map the cells live in
 
 roughness:  # Per-cell RANSAC plane fit and the point-cloud vibration proxy V_pc.

@@ -114,7 +114,7 @@ class GridConfig:
         True, "-", "give sparse cells the value of the coarser cell they lie in, flagged"
     )
     coarse_factor: int = setting(
-        4, "cells", "edge of the coarser fill cell, in fine cells (at most 64)", int_between(2, 64)
+        4, "cells", "edge of the coarser fill cell, in fine cells (at most 16)", int_at_least(2)
     )
     frame: str = setting("map", "-", "frame id of the map the cells live in")
 
@@ -728,6 +728,14 @@ class Config:
                 f"{self.grid.window / math.sqrt(MAX_WINDOW_CELLS):.3g} m"
             )
 
+        f = self.grid.coarse_factor
+        if f > MAX_COARSE_FACTOR:
+            c = float(min(f, 10**9)) ** 2  # a huge integer: the estimate of 1e9 says enough
+            raise ConfigError(
+                f"grid.coarse_factor = {_short(f)}: expected at most {MAX_COARSE_FACTOR} (a coarse fill cell of "
+                f"{'>' if f > 10**9 else ''}{c:.3g} cells, which a sparse map stores whole around each lone point: "
+                f"~{c * 44 * 1e6 / 1e9:.3g} GB for 1e6 scattered points)"
+            )
         r = self.grid.resolution
         if r < MIN_RESOLUTION:
             raise ConfigError(
@@ -754,6 +762,8 @@ def _short(v) -> str:
 
 #: Most cells of the local window (grid.window / grid.resolution squared) a config may ask for.
 MAX_WINDOW_CELLS = 4_000_000
+#: Largest grid.coarse_factor: a sparse map's blocks are at least coarse_factor^2 cells.
+MAX_COARSE_FACTOR = 16
 #: Finest grid.resolution [m] a config may ask for (keys of coordinates within 1e8 m stay < 2**37).
 MIN_RESOLUTION = 1e-3
 
