@@ -68,3 +68,26 @@ def test_tiled_path_drops_a_non_earth_coordinate(far_ply, tmp_path):
     assert len(tm.known_tiles()) == 1 and tm.known_tiles()[0].known.shape == (32, 32)
     png = plot_tiled_costmap(tm, "v_pc", tmp_path / "ov.png")
     assert png.stat().st_size > 10_000
+
+
+@pytest.mark.parametrize(
+    ("key", "value", "want"),
+    [
+        ("resolution", "1.0e-4", "grid.resolution = 0.0001 m: expected >= 0.001 m"),
+        (
+            "coarse_factor",
+            "64",
+            "grid.coarse_factor = 64: expected at most 16 (a coarse fill cell of 4.1e+03 cells",
+        ),
+    ],
+)
+def test_lattice_settings_refused_at_config_time_with_the_estimate(
+    far_ply, tmp_path, capsys, key, value, want
+):
+    c = tmp_path / "c.yaml"
+    window = "0.01" if key == "resolution" else "5.0"  # a window small enough to pass its own check
+    c.write_text(f"grid:\n  {key}: {value}\n  window: {window}\n")
+    assert main(["map", str(far_ply), "--config", str(c), "-o", str(tmp_path / "out")]) == 2
+    err = [x for x in capsys.readouterr().err.splitlines() if x.strip()]
+    assert len(err) == 1 and want in err[0] and "GB" in err[0], err
+    assert not (tmp_path / "out").exists()
