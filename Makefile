@@ -31,3 +31,12 @@ check: setup
 # candidates for dead code (check each by hand: numba kernels and CLI hooks are called indirectly)
 deadcode: setup
 	.venv/bin/vulture roughsense --min-confidence 60
+
+# coverage-guided fuzzing of the readers (atheris; not part of `make test`): FUZZ_SECONDS per
+# target, FUZZ_TARGETS a subset (fuzz/targets.py); corpora and crash inputs in fuzz/out/
+FUZZ_SECONDS ?= 60
+FUZZ_TARGETS ?=
+.PHONY: fuzz
+fuzz: setup
+	@.venv/bin/python -m pip install -q "atheris>=2.3" 2>/dev/null || echo "atheris did not install: the property tests with more examples instead"
+	.venv/bin/python fuzz/run.py --seconds $(FUZZ_SECONDS) $(FUZZ_TARGETS)
