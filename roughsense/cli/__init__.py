@@ -205,7 +205,7 @@ def _main(argv: list[str] | None, guard) -> int:
     except OSError as e:  # a full disk, a read-only or immutable output folder: one line, exit 2
         from roughsense.io.atomic import write_error
 
-        if (msg := write_error(e)) is None:
+        if (msg := write_error(e, getattr(args, "output", None))) is None:
             raise
         print(f"error: {msg}", file=sys.stderr)
         return 2

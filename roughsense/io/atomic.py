@@ -42,23 +42,24 @@ WRITE_ERRNOS = {
 }
 
 
-def write_error(e: OSError) -> str | None:
+def write_error(e: OSError, output: str | os.PathLike | None = None) -> str | None:
     """The one-line message of a write that failed because the disk is full or the folder cannot
-    be written (:data:`WRITE_ERRNOS`), naming the file and its folder; None for any other error."""
+    be written (:data:`WRITE_ERRNOS`), naming the file and its folder (or, when the error names no
+    file, the command's ``output``); None for any other error."""
     what = WRITE_ERRNOS.get(e.errno) if e.errno is not None else None
     if what is None:
         return None
-    if e.filename:  # a file of a staged folder: the folder it is for
-        e = type(e)(e.errno, e.strerror, str(unstaged(e.filename)))
-    name = f" {e.filename}" if e.filename else ""
     full = e.errno in (errno.ENOSPC, errno.EDQUOT, errno.EFBIG)
     hint = (
         "free space, or choose another output folder with -o"
         if full
         else "choose another output folder with -o"
     )
-    folder = f" in {Path(e.filename).parent}" if e.filename else ""
-    return f"cannot write{name}: {what}; the files already{folder} are unchanged ({hint})"
+    if e.filename:  # a file of a staged folder: named as the folder it is for
+        name = unstaged(e.filename)
+        return f"cannot write {name}: {what}; the files already in {name.parent} are unchanged ({hint})"
+    where = f" in {output}" if output is not None else ""
+    return f"cannot write{where}: {what}; the files already there are unchanged ({hint})"
 
 
 def unstaged(path: str | os.PathLike) -> Path:
