@@ -125,6 +125,11 @@ def run(args) -> int:
         plot_costmap(cm, args.layer, path=out / rf.layer_file(stem, args.layer, ".png")),
     ]
     written.append(write_costmap_ply(cm, out / rf.layer_file(stem, args.layer, ".ply"), args.layer))
+    stale = out / rf.map_tiles(stem)  # the block-sparse map of an earlier run of this cloud: replaced
+    if stale.is_dir() and (stale / "index.json").is_file():
+        import shutil
+
+        shutil.rmtree(stale)
     s = res.summary()
     print(
         f"{res.source}: {s['points']} points ({s['dropped']} dropped), {s['cells']} cells, "

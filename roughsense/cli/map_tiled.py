@@ -80,9 +80,6 @@ def write_sparse(
     from roughsense.viz.sparse_map import plot_tiled_costmap
 
     bcm = res.costmap
-    (out / rf.map_costmap(stem)).unlink(
-        missing_ok=True
-    )  # a dense map of an earlier run would be read instead
     folder = save_block_costmap(bcm, out / rf.map_tiles(stem))
     tm = TiledCostMap(folder)
     written = [folder, save_config(cfg, out / rf.CONFIG)]
@@ -107,6 +104,8 @@ def write_sparse(
             f"V_pc min {s['min']:.3f}  median {s['median']:.3f}  max {s['max']:.3f}   time {s['seconds']:.2f} s"
             + (f" (of which {compiled:.1f} s compiling {n_compiled} numba kernel(s))" if n_compiled else "")
         )
+    # a dense map of an earlier run of this cloud: replaced (view / export would read it first)
+    (out / rf.map_costmap(stem)).unlink(missing_ok=True)
     for w in written:
         print(f"wrote {w}")
     return 0

@@ -136,19 +136,36 @@ def tile_info(costmap: CostMap, points: int | None = None) -> dict:
 
 def save_block_costmap(bcm: BlockCostMap, folder: str | os.PathLike, extra: dict | None = None) -> Path:
     """Write a block-sparse cost map as a tiles folder (one tile per block, the index last);
-    returns the folder. An earlier folder's tiles are removed first."""
+    returns the folder. Written beside it and renamed into place at the end: an earlier folder
+    stays whole until the new one is complete."""
     import shutil
 
     folder = Path(folder)
-    if folder.exists():
-        shutil.rmtree(folder) if folder.is_dir() else folder.unlink()
-    folder.mkdir(parents=True)
-    info = {}
-    for (bx, by), cm in bcm.blocks.items():
-        write_tile(folder, bx, by, cm)
-        info[(bx, by)] = tile_info(cm, bcm.points.get((bx, by)))
-    made = {"block_sparse": True, "blocks": bcm.n_blocks, "stored_cells": bcm.stored_cells, **(extra or {})}
-    write_index(folder, bcm.geometry, bcm.block_cells, bcm.names, bcm.fill, bcm.blocks, bcm.meta, made, info)
+    stage = folder.with_name(f".{folder.name}.{os.getpid()}.partial")
+    shutil.rmtree(stage, ignore_errors=True)
+    stage.mkdir(parents=True)
+    try:
+        info = {}
+        for (bx, by), cm in bcm.blocks.items():
+            write_tile(stage, bx, by, cm)
+            info[(bx, by)] = tile_info(cm, bcm.points.get((bx, by)))
+        made = {
+            "block_sparse": True,
+            "blocks": bcm.n_blocks,
+            "stored_cells": bcm.stored_cells,
+            **(extra or {}),
+        }
+        write_index(
+            stage, bcm.geometry, bcm.block_cells, bcm.names, bcm.fill, bcm.blocks, bcm.meta, made, info
+        )
+        old = folder.with_name(f".{folder.name}.{os.getpid()}.old")
+        if folder.exists():
+            folder.rename(old)
+        stage.rename(folder)
+        shutil.rmtree(old, ignore_errors=True)
+    except BaseException:
+        shutil.rmtree(stage, ignore_errors=True)
+        raise
     return folder
 
 

@@ -91,3 +91,19 @@ def test_lattice_settings_refused_at_config_time_with_the_estimate(
     err = [x for x in capsys.readouterr().err.splitlines() if x.strip()]
     assert len(err) == 1 and want in err[0] and "GB" in err[0], err
     assert not (tmp_path / "out").exists()
+
+
+def test_dense_and_sparse_runs_into_one_folder_replace_each_other(tmp_path):
+    base = noisy_plane(20, 3.0, 0.01, seed=2)
+    ply = tmp_path / "m.ply"
+    out = tmp_path / "out"
+    write_cloud(ply, np.vstack([base, [[2000.0, 2000.0, 0.0]]]))
+    assert main(["-q", "map", str(ply), "-o", str(out)]) == 0
+    assert (out / "m_costmap.tiles" / "index.json").is_file() and not (out / "m_costmap.npz").exists()
+    write_cloud(ply, base)
+    assert main(["-q", "map", str(ply), "-o", str(out)]) == 0
+    assert (out / "m_costmap.npz").is_file() and not (out / "m_costmap.tiles").exists()
+    write_cloud(ply, np.vstack([base, [[2000.0, 2000.0, 0.0]]]))
+    assert main(["-q", "map", str(ply), "-o", str(out)]) == 0
+    assert not (out / "m_costmap.npz").exists()
+    assert sorted(p.name for p in out.iterdir() if p.name.startswith(".")) == []  # no staging left
