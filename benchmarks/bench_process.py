@@ -78,17 +78,20 @@ NEUTRAL.mkdir(exist_ok=True)
 
 
 def timed(argv: list[str], env: dict, repeats: int, cwd: Path = NEUTRAL) -> dict:
-    """Median wall and CPU (the child's user + system) time [s] of ``repeats`` runs; the last stdout."""
+    """Median wall and CPU (the child's user + system) time [s] of ``repeats`` runs; the last stdout.
+    ``{i}`` in an argument becomes the run's index (a fresh output folder each time: ``run``
+    refuses to overwrite an earlier run folder)."""
     walls, cpus, out, err = [], [], "", ""
-    for _ in range(repeats):
+    for i in range(repeats):
+        args = [str(a).replace("{i}", str(i)) for a in argv]
         r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
         t0 = time.perf_counter()
-        p = subprocess.run(argv, env=env, capture_output=True, text=True, cwd=cwd)
+        p = subprocess.run(args, env=env, capture_output=True, text=True, cwd=cwd)
         walls.append(time.perf_counter() - t0)
         r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
         cpus.append((r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime))
         if p.returncode != 0:
-            raise RuntimeError(f"{' '.join(map(str, argv))} failed ({p.returncode}):\n{p.stderr[-2000:]}")
+            raise RuntimeError(f"{' '.join(args)} failed ({p.returncode}):\n{p.stderr[-2000:]}")
         out, err = p.stdout, p.stderr
     return {
         "wall": float(np.median(walls)),
@@ -301,8 +304,8 @@ def run(
                 check=True,
                 cwd=NEUTRAL,
             )
-        a = timed([*py, "run", str(bag), "-o", str(work / "run")], ours, n)
-        b = timed([*py, "run", str(bag), "-o", str(work / "prun")], prev_env, n) if prev_env else None
+        a = timed([*py, "run", str(bag), "-o", str(work / "run-{i}")], ours, n)
+        b = timed([*py, "run", str(bag), "-o", str(work / "prun-{i}")], prev_env, n) if prev_env else None
         x = dur / a["wall"]
         rows.append(
             _row(
