@@ -28,14 +28,15 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from roughsense.app.pipeline import RunResult
+from roughsense.app.signals import SIGNAL_REASONS, reason
 from roughsense.config import Config
 from roughsense.errors import RunError
+from roughsense.io import runfolder as rf
 from roughsense.io.atomic import atomic_write_text
 
 LIVE_LATENCY = "live_latency.csv"
 LIVE_TIMING = "live_timing.csv"
 LIVE_TOPICS = "live_topics.csv"
-_SIGNAL_REASONS = {signal.SIGINT: "interrupted (Ctrl-C)", signal.SIGTERM: "terminated (SIGTERM)"}
 
 
 @dataclass
@@ -47,6 +48,7 @@ class LiveResult(RunResult):
     live: dict = field(default_factory=dict)
     latency: object = None
     live_timing: object = None
+    signum: int | None = None  #: the signal that stopped the run (SIGINT / SIGTERM / SIGHUP), if any
 
     def summary(self) -> dict:
         from roughsense.io.costmap_file import to_jsonable
@@ -55,11 +57,12 @@ class LiveResult(RunResult):
         s["live"] = to_jsonable(self.live)
         return s
 
-    def write(self, outdir: str | os.PathLike, plots: bool = True) -> list[Path]:
+    def _write_into(self, out: Path, plots: bool) -> list[Path]:
+        """The live tables, then the outputs of a run (summary last), in the run's staging folder:
+        committed with them as a whole; the summary then names the live tables too."""
         import pandas as pd
 
-        out = Path(outdir)
-        w = super().write(out, plots)
+        w: list[Path] = []
         for name, df in (
             (LIVE_LATENCY, self.latency),
             (LIVE_TIMING, self.live_timing),
@@ -67,12 +70,14 @@ class LiveResult(RunResult):
         ):
             if df is not None:
                 w.append(atomic_write_text(out / name, df.to_csv(index=False)))
-        self.written = w
+        w.extend(super()._write_into(out, plots))
+        rf.list_in_summary(out)
         return w
 
 
 class _Signals:
-    """SIGINT / SIGTERM set ``stop`` (in the main thread only; elsewhere nothing is installed)."""
+    """SIGINT / SIGTERM / SIGHUP set ``stop`` (in the main thread only; elsewhere nothing is
+    installed); a second one raises KeyboardInterrupt (the user insists: stop waiting)."""
 
     def __init__(self, stop: threading.Event):
         self.stop = stop
@@ -81,12 +86,12 @@ class _Signals:
 
     def __enter__(self):
         if threading.current_thread() is threading.main_thread():
-            for s in _SIGNAL_REASONS:
+            for s in SIGNAL_REASONS:
                 self._old[s] = signal.signal(s, self._handle)
         return self
 
     def _handle(self, signum, frame) -> None:
-        if self.received is not None and signum == signal.SIGINT:  # a second Ctrl-C: give up waiting
+        if self.received is not None:  # a second signal: give up waiting
             raise KeyboardInterrupt
         self.received = signum
         self.stop.set()
@@ -134,14 +139,15 @@ def run_live(
                 on_start(node)
             node.run()
         except KeyboardInterrupt:
-            res.partial, res.reason = True, _SIGNAL_REASONS[signal.SIGINT]
+            res.partial, res.reason = True, reason(sig.received or 2)
         except Exception as e:  # noqa: BLE001 - written as a partial run, then re-raised as RunError
             res.partial, res.reason = True, f"{type(e).__name__}: {e}"
             error = e
         finally:
             node.close()
         if sig.received is not None and not res.partial:
-            res.partial, res.reason = True, _SIGNAL_REASONS.get(sig.received, f"signal {sig.received}")
+            res.partial, res.reason = True, reason(sig.received)
+        res.signum = sig.received
     res.seconds = time.perf_counter() - t0
     res.problems = list(node.source.report.warnings()) + list(node.estimator.problems)
     res.notes = [f"listening on DDS domain {node.domain_id}"] + list(node.source.report.notes())

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 HELP = "evaluate a run folder: prediction error vs distance, Wilcoxon tests per band, timing table"
 DESCRIPTION = (
     "Pair each prediction made at update time with the later observation of that cell along the path "
@@ -30,7 +32,11 @@ def run(args) -> int:
 
 
 def report_evaluation(outdir, max_shift=None, bands=None, output=None):
+    """Evaluate a run folder and write the ``eval_*`` files; into a run folder they are added as
+    a whole (:func:`~roughsense.io.atomic.restaged`), its summary then naming them."""
     from roughsense.app.evaluate import evaluate_run
+    from roughsense.io import runfolder as rf
+    from roughsense.io.atomic import restaged
 
     ev = evaluate_run(outdir, max_shift=max_shift, edges=bands)
     o = ev.overall
@@ -46,6 +52,13 @@ def report_evaluation(outdir, max_shift=None, bands=None, output=None):
                 f"  {r.band:6s} ({r.shift_from}-{r.shift_to} cells, n={r.n}): {r.e_pc_mean:.3f} -> "
                 f"{r.e_corrected_mean:.3f}  Wilcoxon p = {r.p_value:.2g} {r.mark}"
             )
-    for p in ev.write(output or outdir):
-        print(f"wrote {p}")
+    dest = Path(output or outdir)
+    if rf.is_run_folder(dest):  # added to the run as a whole: the folder is the run with or without them
+        with restaged(dest) as stage:
+            names = [p.name for p in ev.write(stage)]
+            rf.list_in_summary(stage)
+    else:
+        names = [p.name for p in ev.write(dest)]
+    for name in names:
+        print(f"wrote {dest / name}")
     return ev

@@ -88,6 +88,16 @@ def run(args) -> int:
             print_live_report(e.result, args.output)
         raise
     print_live_report(res, args.output)
+    if res.signum is not None:  # stopped by a signal: its exit code (130 / 143 / 129)
+        from roughsense.app.signals import RunInterrupted, reason
+
+        where = f" in {args.output}" if args.output else ""
+        raise RunInterrupted(
+            res.signum,
+            f"{reason(res.signum)}: the outputs of what was received are{where} (flagged partial)",
+            res,
+            written=True,
+        )
     return 0
 
 

@@ -68,10 +68,18 @@ def run(args) -> int:
         print(
             f"note: numba compiled {count} kernel(s) during the replay ({seconds:.1f} s): the timing table includes it"
         )
-    if args.evaluate:
+    if args.evaluate:  # added to the committed run as a whole (restaged), or not at all
+        from roughsense.app.signals import RunInterrupted, reason
         from roughsense.cli.evaluate_cmd import report_evaluation
 
-        report_evaluation(args.output)
+        try:
+            report_evaluation(args.output)
+        except RunInterrupted as e:
+            raise RunInterrupted(
+                e.signum,
+                f"{reason(e.signum)} during the evaluation: the run's outputs are complete in "
+                f"{args.output}, without the evaluation (roughsense evaluate {args.output} adds it)",
+            ) from None
     return 0
 
 

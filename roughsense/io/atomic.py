@@ -243,3 +243,24 @@ def staged_folder(target: str | os.PathLike) -> Iterator[Path]:
     except BaseException:
         shutil.rmtree(stage, ignore_errors=True)
         raise
+
+
+def _link_or_copy(src: str, dst: str) -> None:
+    try:
+        os.link(src, dst)
+    except OSError:  # a file system without hard links
+        shutil.copy2(src, dst)
+
+
+@contextmanager
+def restaged(target: str | os.PathLike) -> Iterator[Path]:
+    """Add to (or change) a finished folder as a whole: yield a staging folder holding ``target``'s
+    files (hard links, so no copy of the data), to write the new files into; on success it replaces
+    ``target`` (:func:`commit_folder`), on an exception it is removed and ``target`` is left as it
+    was. Files are replaced in the stage by new ones (atomic writes), never written through the
+    links, so ``target`` does not change until the swap."""
+    t = Path(target)
+    with staged_folder(t) as stage:
+        if t.is_dir():
+            shutil.copytree(t, stage, copy_function=_link_or_copy, dirs_exist_ok=True)
+        yield stage

@@ -165,6 +165,22 @@ def check_run_output(folder: str | os.PathLike, force: bool = False) -> None:
         raise RunError(f"output folder {p} holds an earlier run: --force to replace it, or choose another -o")
 
 
+def list_in_summary(folder: str | os.PathLike) -> Path | None:
+    """Rewrite ``folder``'s :data:`SUMMARY` (atomically, last) so that its ``files`` names every
+    file of the folder, e.g. after files were added to a run (its evaluation, a live run's
+    tables); None (nothing written) if the folder holds no summary."""
+    import json
+
+    from roughsense.io.atomic import atomic_write_text
+
+    p = Path(folder) / SUMMARY
+    if not p.is_file():
+        return None
+    summary = json.loads(p.read_text())
+    summary["files"] = sorted(c.name for c in Path(folder).iterdir() if not c.name.startswith("."))
+    return atomic_write_text(p, json.dumps(summary, indent=2))
+
+
 def find_costmap(folder: str | os.PathLike) -> Path:
     """The cost map of a folder: :data:`COSTMAP` (a run) or the one ``*costmap*.npz`` (a map)."""
     p = Path(folder)
@@ -253,6 +269,7 @@ __all__ = [
     "RUN_MARKERS",
     "is_run_folder",
     "check_run_output",
+    "list_in_summary",
     "find_costmap",
     "find_cloud",
     "read_trajectory",

@@ -218,7 +218,12 @@ def test_all_inputs_stamped_live_equals_run_exactly(loopback, bag, tmp_path):
 
 
 @pytest.mark.parametrize(
-    "sig, reason", [(signal.SIGINT, "interrupted (Ctrl-C)"), (signal.SIGTERM, "terminated (SIGTERM)")]
+    "sig, reason",
+    [
+        (signal.SIGINT, "interrupted (Ctrl-C)"),
+        (signal.SIGTERM, "terminated (SIGTERM)"),
+        (signal.SIGHUP, "hung up (SIGHUP)"),
+    ],
 )
 def test_signal_stops_cleanly_with_partial_outputs(loopback, bag, tmp_path, sig, reason):
     out, rec = tmp_path / "live", tmp_path / "received"
@@ -233,10 +238,11 @@ def test_signal_stops_cleanly_with_partial_outputs(loopback, bag, tmp_path, sig,
             log, _ = proc.communicate(timeout=120)
     finally:
         proc.kill() if proc.poll() is None else None
-    assert proc.returncode == 0, log
+    assert proc.returncode == 128 + sig, log  # 130 / 143 / 129, the outputs written
     assert f"stopped: {reason}" in log
     s = json.loads((out / "summary.json").read_text())
     assert s["partial"] is True and s["reason"] == reason
+    assert s["files"] == sorted(p.name for p in out.iterdir())  # the live tables committed with the run
     assert 3 <= s["updates"] < 12
     for name in (
         "costmap.npz",
