@@ -4,6 +4,11 @@ A package lists its public names and the module each comes from; a name's module
 first access, so ``import roughsense`` (and ``roughsense --help``) import no numerics, plotting or
 Open3D. Foundation module: it imports nothing from roughsense.
 
+A Ctrl-C that lands while a C extension initialises (Open3D's pybind modules) comes out of the
+import as ``ImportError: initialization failed``: :func:`import_module` gives the
+``KeyboardInterrupt`` back instead (the command line also holds signals during imports:
+:mod:`roughsense.app.signals`).
+
     __getattr__, __dir__, __all__ = attach(__name__, {"CostMap": "roughsense.core.costmap"})
 """
 
@@ -11,6 +16,17 @@ from __future__ import annotations
 
 import importlib
 from collections.abc import Callable, Mapping
+
+
+def import_module(name: str):
+    """``importlib.import_module(name)``; an import failed because it was interrupted raises the
+    ``KeyboardInterrupt`` (not the extension's ``ImportError``)."""
+    try:
+        return importlib.import_module(name)
+    except ImportError as e:
+        if isinstance(e.__cause__ or e.__context__, KeyboardInterrupt):
+            raise (e.__cause__ or e.__context__) from None
+        raise
 
 
 def attach(
@@ -24,7 +40,7 @@ def attach(
             module = exports[name]
         except KeyError:
             raise AttributeError(f"module {package!r} has no attribute {name!r}") from None
-        value = getattr(importlib.import_module(module), name)
+        value = getattr(import_module(module), name)
         importlib.import_module(package).__dict__[name] = value  # later look-ups skip __getattr__
         return value
 

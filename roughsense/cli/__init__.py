@@ -225,7 +225,7 @@ def _interrupted(e: BaseException, guard) -> int:
     signum = getattr(e, "signum", None) or guard.received or 2
     message = getattr(e, "message", None)
     if not message or message == reason(signum):  # no word from the command on its outputs
-        files = written_since_start()
+        files = [p for p in written_since_start() if p.exists()]  # not those of a dropped staging
         message = reason(signum) + (
             f": stopped; {len(files)} file(s) written, each complete ({', '.join(map(str, files[:3]))}"
             + (", ..." if len(files) > 3 else "")

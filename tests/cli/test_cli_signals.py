@@ -339,3 +339,53 @@ def test_sigkill_while_writing_a_run_over_a_complete_one(bag, complete_run, tmp_
     assert sorted(q.name for q in out.iterdir()) == sorted(q.name for q in res.written)
     s = json.loads((out / "summary.json").read_text())
     assert s["partial"] is False and s["files"] == sorted(q.name for q in out.iterdir())
+
+
+def test_evaluate_adds_to_the_run_as_a_whole(complete_run, tmp_path, capsys):
+    """The eval_* files are committed with the run (the summary names them); the run's own files
+    are the same files (hard links), unchanged."""
+    import shutil
+
+    from roughsense.cli import main
+
+    out = tmp_path / "o"
+    shutil.copytree(complete_run, out)
+    before = {p.name: p.read_bytes() for p in out.iterdir() if p.name != "summary.json"}
+    assert main(["evaluate", str(out)]) == 0
+    names = sorted(p.name for p in out.iterdir())
+    s = json.loads((out / "summary.json").read_text())
+    assert s["files"] == names and "eval_summary.json" in names and "eval_pairs.csv" in names
+    assert {n: (out / n).read_bytes() for n in before} == before
+    assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []
+
+
+def test_signal_during_the_evaluation_leaves_the_run_as_it_was(complete_run, tmp_path):
+    import shutil
+
+    out = tmp_path / "o"
+    shutil.copytree(complete_run, out)
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    r = _any("written", "SIGTERM", 2, "evaluate", str(out))
+    _clean(r)
+    assert r.returncode == 143 and r.stderr.strip().endswith("stopped, nothing written")
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before
+    assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []
+
+
+def test_lazy_import_gives_back_the_keyboard_interrupt(monkeypatch):
+    import importlib
+
+    from roughsense import lazy
+
+    def init_failed(name):  # as an extension's init interrupted by Ctrl-C raises it
+        try:
+            raise KeyboardInterrupt
+        except KeyboardInterrupt as e:
+            raise ImportError("initialization failed") from e
+
+    monkeypatch.setattr(importlib, "import_module", init_failed)
+    with pytest.raises(KeyboardInterrupt):
+        lazy.import_module("open3d")
+    monkeypatch.setattr(importlib, "import_module", lambda name: (_ for _ in ()).throw(ImportError("no")))
+    with pytest.raises(ImportError, match="no"):
+        lazy.import_module("nothing")
