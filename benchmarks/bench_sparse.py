@@ -1,9 +1,12 @@
 """Issue 14 item 2 measured: peak memory of ``roughsense map`` (end to end: read, fit, the tiles
 folder / npz, PNG, PLY) on a 20k-point map alone and with one far point at 1 km, 3 km and 100 km
-(diagonal), a bit-flipped 1e30 coordinate, and 2,000 points scattered over 10 km x 10 km.
+(diagonal), a bit-flipped 1e30 coordinate, 2,000 points scattered over 10 km x 10 km, and a
+300k-point traverse (a 5 m strip along a 1.2 km diagonal, whose rectangle the dense path used to
+accept: 11.6M cells).
 
-    .venv/bin/python benchmarks/bench_sparse.py              # 3 runs a case (~1 min)
+    .venv/bin/python benchmarks/bench_sparse.py              # 3 runs a case (~2 min)
     .venv/bin/python benchmarks/bench_sparse.py --runs 5
+    .venv/bin/python benchmarks/bench_sparse.py --dense      # also the dense path on the strip (~3 GB)
 
 Each run is its own subprocess (``ru_maxrss`` of that process: peaks do not mix); the table gives
 the median over the runs, the ratio to the 20k-point map's median measured in the same
@@ -47,8 +50,29 @@ def cases() -> dict[str, np.ndarray]:
         "+ 1 point at 100 km": np.vstack([b, [[1e5, 1e5, 0.0]]]),
         "+ 1 point at 1e30 m (bit flip)": np.vstack([b, [[1e30, 2.0, 0.0]]]),
         "+ 2000 points over 10 km": np.vstack([b, scattered]),
+        "300k-point strip, 1.2 km diagonal": strip(),
     }
 
+
+def strip() -> np.ndarray:
+    """300,000 points on a 5 m wide strip along the diagonal of a 850 m x 850 m square (20 a m^2)."""
+    rng = np.random.default_rng(11)
+    n = 300_000
+    t = rng.uniform(0.0, 1200.0, n)
+    w = rng.uniform(-2.5, 2.5, n)
+    u = np.array([1.0, 1.0]) / np.sqrt(2.0)
+    xy = t[:, None] * u + w[:, None] * np.array([-u[1], u[0]])
+    return np.c_[xy, 0.05 * np.sin(t / 7.0) + rng.normal(0.0, 0.02, n)]
+
+
+DENSE_CHILD = """
+import json, resource, sys, warnings
+warnings.simplefilter("ignore")
+from roughsense.core.roughness import compute_roughness
+from roughsense.io.clouds import read_cloud
+r = compute_roughness(read_cloud(sys.argv[1]).points)
+print(json.dumps({"peak_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, "cells": r.geometry.size}))
+"""
 
 CHILD = """
 import json, resource, sys, warnings
@@ -83,6 +107,7 @@ def describe(pts: np.ndarray, out: Path) -> dict:
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--runs", type=int, default=3)
+    ap.add_argument("--dense", action="store_true", help="also the dense whole-map path on the strip (~3 GB)")
     args = ap.parse_args()
     from roughsense.io.clouds import write_cloud
 
@@ -96,6 +121,18 @@ def main() -> int:
             for name, f in files.items():
                 r = run_once(f, d / f"out_{name}")
                 peaks[name].append(r["peak_mb"])
+        dense = None
+        if args.dense:
+            p = subprocess.run(
+                [sys.executable, "-c", DENSE_CHILD, str(files["300k-point strip, 1.2 km diagonal"])],
+                capture_output=True,
+                text=True,
+            )
+            dense = (
+                json.loads(p.stdout.strip().splitlines()[-1])
+                if p.returncode == 0
+                else {"error": p.stderr[-300:]}
+            )
         for name, pts in cases().items():
             rows.append(
                 {"case": name, "peak_mb": statistics.median(peaks[name]), **describe(pts, d / f"out_{name}")}
@@ -108,6 +145,11 @@ def main() -> int:
             f"| {r['case']} | {r['peak_mb']:.0f} | {r['peak_mb'] / base:.2f} | {float(r['rect_cells']):.3g} | "
             f"{r['dense_gb']:.3g} GB | {r['blocks']} | {r['stored']} |"
         )
+    if dense is not None:
+        lines += [
+            "",
+            f"Dense whole-map path (compute_roughness, one grid over the rectangle) on the strip: {dense}",
+        ]
     text = "\n".join(lines)
     print(text)
     RESULTS.mkdir(exist_ok=True)

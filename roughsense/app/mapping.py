@@ -6,8 +6,9 @@
 >>> result.costmap["v_pc"]                          # float32 (ny, nx), NaN = unknown
 
 Memory follows the points and the occupied cells, never the bounding box: when the dense grid of
-the cloud's rectangle would exceed the budget of :func:`roughsense.core.cells.dense_fits` (a few
-far points, a map with distant parts), the whole map is made block-sparse
+the cloud's rectangle would exceed the budget of :func:`roughsense.core.cells.dense_fits` (more
+than 4e6 cells and more than ``MAP_CELLS_PER_POINT`` = 4 cells a point: a few far points, a long
+strip, distant parts), the whole map is made block-sparse
 (:func:`roughsense.core.blocks.compute_block_roughness`: ``result.sparse``, ``result.costmap`` is a
 :class:`~roughsense.core.blocks.BlockCostMap` with the same cell values as the dense map), and a
 window (``pose``) is fitted from the points of its cells only. Points with a coordinate beyond
@@ -26,7 +27,7 @@ import numpy as np
 from roughsense.app.progress import bar, enabled
 from roughsense.config import Config
 from roughsense.core.blocks import BlockCostMap, compute_block_roughness
-from roughsense.core.cells import MAX_COORD_M, CellCloud, dense_fits, implausible
+from roughsense.core.cells import MAP_CELLS_PER_POINT, MAX_COORD_M, CellCloud, dense_fits, implausible
 from roughsense.core.costmap import CostMap
 from roughsense.core.grid import GridGeometry, cell_keys
 from roughsense.core.kernels.binning import key_bounds
@@ -100,7 +101,7 @@ def map_cloud(
         "engine": engine or cfg.roughness.engine,
         "pc_max": cfg.roughness.pc_max,
     }
-    if geo is not None and not dense_fits(geo, pts.shape[0]):
+    if geo is not None and not dense_fits(geo, pts.shape[0], MAP_CELLS_PER_POINT):
         if pose is None:
             with bar(total=pts.shape[0], desc="plane fits", unit="pt", show=progress, unit_scale=True) as pb:
                 bcm = compute_block_roughness(

@@ -31,13 +31,19 @@ BYTES_PER_CELL = 240
 MAX_COORD_M = MAX_COORD
 
 
-def dense_fits(geometry: GridGeometry, n_points: int) -> bool:
+#: A whole map (``roughsense map``) keeps one dense grid beyond ``SPARSE_FLOOR_CELLS`` only while it
+#: has at most this many cells per point (a surveyed area, not a strip or distant parts: ~1 KB a
+#: point); else it is made block-sparse, which gives the same values in memory that follows the
+#: occupied cells.
+MAP_CELLS_PER_POINT = 4
+
+
+def dense_fits(geometry: GridGeometry, n_points: int, per_point: int = MAX_CELLS_PER_POINT) -> bool:
     """Whether the dense grid ``geometry`` of ``n_points`` points is within the budget above
-    (else the whole map is made block-sparse: :mod:`roughsense.core.blocks`)."""
+    (``per_point`` cells a point beyond the floor; the whole-map path uses
+    :data:`MAP_CELLS_PER_POINT` and is made block-sparse otherwise: :mod:`roughsense.core.blocks`)."""
     cells = geometry.size
-    return cells <= SPARSE_FLOOR_CELLS or (
-        cells <= MAX_DENSE_CELLS and cells <= MAX_CELLS_PER_POINT * n_points
-    )
+    return cells <= SPARSE_FLOOR_CELLS or (cells <= MAX_DENSE_CELLS and cells <= per_point * n_points)
 
 
 def implausible(pts: np.ndarray) -> np.ndarray:
