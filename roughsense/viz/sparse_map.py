@@ -34,8 +34,10 @@ def plot_tiled_costmap(tm, layer: str = "v_pc", path=None, max_cells: int = MAX_
         cm = tm.overview(layer, max_cells, geometry=region)
         shown = int(np.isfinite(cm[layer]).sum())
         step = cm.meta.get("overview_step", 1)
-        note = f"shown: {_n(len(parts[0]), 'block')}, {shown} known cells" + (
-            f" (means of {step} x {step} cells)" if step > 1 else ""
+        note = f"shown: {_n(len(parts[0]), 'block')}, " + (
+            f"as means of {step} x {step} cells ({shown} of them known)"
+            if step > 1
+            else f"{shown} known cells"
         )
         if len(parts) > 1:
             x0, x1, y0, y1 = region.extent
