@@ -44,6 +44,7 @@ from pathlib import Path
 
 import pandas as pd
 
+from roughsense.app.signals import held
 from roughsense.config import Config
 from roughsense.errors import ArgumentError, ConfigError, RoughSenseError
 from roughsense.io import runfolder as rf
@@ -461,7 +462,10 @@ def batch(
                 "outdir": t.outdir,
             }
     table = fleet_table([done.rows[t.index] for t in tasks])
-    written = write_fleet(out, table, done, settings, recordings, lab, time.perf_counter() - t0, interrupted)
+    with held():  # the fleet tables end complete: a signal meanwhile is raised once they are
+        written = write_fleet(
+            out, table, done, settings, recordings, lab, time.perf_counter() - t0, interrupted
+        )
     table.attrs.update(outdir=str(out), written=[str(w) for w in written], interrupted=interrupted)
     if interrupted:
         raise KeyboardInterrupt

@@ -89,6 +89,7 @@ class SignalGuard:
         if _in_main_thread():
             for s in SIGNAL_REASONS:
                 self._old[s] = signal.signal(s, self._handle)
+            _ACTIVE.append(self)
         return self
 
     def __exit__(self, *exc) -> None:
@@ -96,6 +97,8 @@ class SignalGuard:
             signal.signal(s, old)
         self._old = {}
         self._disarm()
+        if self in _ACTIVE:
+            _ACTIVE.remove(self)
 
     def _handle(self, signum, frame) -> None:
         if self.received is None:
@@ -151,6 +154,15 @@ class SignalGuard:
             raise RunInterrupted(signum)
 
 
+_ACTIVE: list[SignalGuard] = []
+
+
+def held() -> contextlib.AbstractContextManager:
+    """:meth:`SignalGuard.deferred` of the guard installed (by the command line), else a no-op:
+    for a block of writes that must end complete (a signal meanwhile is raised at its end)."""
+    return _ACTIVE[-1].deferred() if _ACTIVE and _in_main_thread() else contextlib.nullcontext()
+
+
 class StopSignals:
     """While entered (main thread only; elsewhere nothing is installed), SIGINT, SIGTERM and SIGHUP
     only set :attr:`received` (and call ``on_signal(signum)``, e.g. an event's ``set``): the
@@ -188,4 +200,4 @@ class StopSignals:
         self._old = {}
 
 
-__all__ = ["SIGNAL_REASONS", "RunInterrupted", "SignalGuard", "StopSignals", "reason", "unsafe_frame"]
+__all__ = ["SIGNAL_REASONS", "RunInterrupted", "SignalGuard", "StopSignals", "held", "reason", "unsafe_frame"]
