@@ -107,3 +107,27 @@ def test_dense_and_sparse_runs_into_one_folder_replace_each_other(tmp_path):
     assert main(["-q", "map", str(ply), "-o", str(out)]) == 0
     assert not (out / "m_costmap.npz").exists()
     assert sorted(p.name for p in out.iterdir() if p.name.startswith(".")) == []  # no staging left
+
+
+def test_view_of_a_block_sparse_map_and_export_of_parts_too_far_apart(far_ply, tmp_path, capsys):
+    out = tmp_path / "out"
+    with pytest.warns(UserWarning):
+        assert main(["-q", "map", str(far_ply), "-o", str(out)]) == 0
+    png = tmp_path / "v.png"
+    with pytest.warns(UserWarning, match="without a known cell left out"):
+        assert main(["view", str(out), "--png", str(png), "--width", "320", "--height", "240"]) == 0
+    assert png.stat().st_size > 5_000
+    # two surveyed parts 3 km apart (diagonal): each is mapped, but no single grid holds both
+    two = np.vstack(
+        [noisy_plane(20, 3.0, 0.01, seed=2), noisy_plane(20, 2.0, 0.02, seed=4) + [3000.0, 3000.0, 0.0]]
+    )
+    ply = write_cloud(tmp_path / "two.ply", two)
+    assert main(["-q", "map", str(ply), "-o", str(tmp_path / "two")]) == 0
+    capsys.readouterr()
+    assert main(["export", str(tmp_path / "two"), "-f", "nav2", "-o", str(tmp_path / "nav2" / "m")]) == 2
+    err = [x for x in capsys.readouterr().err.splitlines() if x.strip()]
+    assert len(err) == 1 and "2 separate part(s)" in err[0] and "Traceback" not in err[0], err
+    assert (
+        TiledCostMap(tmp_path / "two" / "two_costmap.tiles").read(bbox=(2999, 2999, 3003, 3003)).geometry.size
+        > 0
+    )
