@@ -12,7 +12,6 @@ target's starting corpus with the project's own writers.
 from __future__ import annotations
 
 import os
-import re
 import sys
 import tempfile
 import warnings
@@ -35,16 +34,9 @@ def _one_line(e: BaseException, path) -> None:
 
 # ------------------------------------------------------------------------------------- clouds
 def _declared(data: bytes, suffix: str) -> int | None:
-    end = data.find(b"end_header" if suffix == "ply" else b"\nDATA")
-    head = data[: max(end, 0)].decode("ascii", "replace")
-    if suffix == "ply":
-        m = re.search(r"(?m)^element vertex (\d+)\s*$", head)
-        return int(m.group(1)) if m else None
-    pts = re.findall(r"(?m)^POINTS (\d+)\s*$", head)
-    if pts:
-        return int(pts[-1])
-    w, h = re.findall(r"(?m)^WIDTH (\d+)\s*$", head), re.findall(r"(?m)^HEIGHT (\d+)\s*$", head)
-    return int(w[-1]) * (int(h[-1]) if h else 1) if w else None
+    from tests.property.test_cloud_readers import declared
+
+    return declared(data, suffix)
 
 
 def cloud(suffix: str):

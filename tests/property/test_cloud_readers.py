@@ -111,16 +111,26 @@ def write(tmp: Path, cloud, name: str = "cloud") -> Path:
 
 
 def declared(data: bytes, suffix: str) -> int | None:
-    """The point count the header of ``data`` declares (None if it has none we can parse)."""
-    head = data[: data.find(b"end_header" if suffix == "ply" else b"\nDATA")].decode("ascii", "replace")
+    """The point count the header of ``data`` declares (None if it has none we can parse): the
+    first ``element vertex N`` of a PLY; the last POINTS (else WIDTH x HEIGHT) before a PCD's DATA
+    line (lines split as ``str.split`` does: control characters such as 0x1d are blanks)."""
     if suffix == "ply":
+        head = data[: data.find(b"end_header")].decode("ascii", "replace")
         m = re.search(r"(?m)^element vertex (\d+)\s*$", head)
         return int(m.group(1)) if m else None
-    pts = re.findall(r"(?m)^POINTS (\d+)\s*$", head)
-    if pts:
-        return int(pts[-1])
-    w, h = re.findall(r"(?m)^WIDTH (\d+)\s*$", head), re.findall(r"(?m)^HEIGHT (\d+)\s*$", head)
-    return int(w[-1]) * (int(h[-1]) if h else 1) if w else None
+    keys: dict = {}
+    for raw in data.split(b"\n"):
+        w = raw.decode("ascii", "replace").split()
+        if not w or w[0].startswith("#"):
+            continue
+        if w[0] == "DATA":
+            break
+        keys[w[0]] = w[1:]
+    if keys.get("POINTS"):
+        return int(keys["POINTS"][0])
+    if keys.get("WIDTH"):
+        return int(keys["WIDTH"][0]) * int((keys.get("HEIGHT") or ["1"])[0])
+    return None
 
 
 def read_or_refuse(path: Path):

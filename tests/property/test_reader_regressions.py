@@ -104,3 +104,33 @@ def test_config_values_that_overflowed_or_broke_the_line(tmp_path, doc, match):
     with pytest.raises(ConfigError, match=match) as e:
         load_config(p)
     assert str(p) in str(e.value) and "\n" not in str(e.value)
+
+
+def test_pointcloud2_field_name_with_a_newline_keeps_the_error_on_one_line():
+    """atheris (pointcloud2 target): a field table without x whose names hold a newline printed a
+    two-line PointCloudError."""
+    from types import SimpleNamespace
+
+    from roughsense.errors import PointCloudError
+    from roughsense.io.ros.pointcloud2 import decode_pointcloud2
+
+    fields = [
+        SimpleNamespace(name=nm, offset=4 * k, datatype=7, count=1)
+        for k, nm in enumerate(["\x07\n", "y", "z"])
+    ]
+    msg = SimpleNamespace(
+        header=SimpleNamespace(frame_id="f", stamp=SimpleNamespace(sec=0, nanosec=0)),
+        height=1,
+        width=1,
+        fields=fields,
+        is_bigendian=False,
+        point_step=12,
+        row_step=12,
+        data=bytes(12),
+        is_dense=True,
+    )
+    with pytest.raises(
+        PointCloudError, match=r"^/cloud: no field x in the field table \(fields: \\x07\\n, y, z\)"
+    ) as e:
+        decode_pointcloud2(msg, source="/cloud")
+    assert "\n" not in str(e.value)

@@ -99,7 +99,8 @@ def decode_pointcloud2(
     if missing:
         raise PointCloudError(
             f"{source}: no field {'/'.join(missing)} in the field table "
-            f"(fields: {', '.join(names) or 'none'}); expected x, y, z"
+            # names escaped: a damaged message's name may hold a newline (the error is one line)
+            f"(fields: {', '.join(repr(n)[1:-1] for n in names) or 'none'}); expected x, y, z"
         )
     n = height * width
     data = msg.data
