@@ -66,8 +66,9 @@ def check_dense_extent(geometry: GridGeometry, pts: np.ndarray) -> None:
         f"{float(cells):.3g} cells at {geometry.resolution} m (~{float(cells) * BYTES_PER_CELL / 1e9:.3g} GB), "
         f"{cells / max(n, 1):.0f} cells per point; the farthest point is {far:.0f} m from the median "
         f"({mx:.1f}, {my:.1f}); refused (at most {MAX_DENSE_CELLS:.3g} cells, or {MAX_CELLS_PER_POINT} per point "
-        f"beyond {SPARSE_FLOOR_CELLS:.3g}): crop the far points or use a coarser grid.resolution "
-        "(`roughsense map --whole` makes such a map block-sparse)"
+        f"beyond {SPARSE_FLOOR_CELLS:.3g}): crop the far points (in a run: a smaller bag.max_extent) or use a "
+        "coarser grid.resolution (`roughsense map` maps such a cloud block-sparse; a run's local predictor needs "
+        "one grid)"
     )
 
 
