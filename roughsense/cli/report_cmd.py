@@ -23,11 +23,19 @@ def add_arguments(p):
 def run(args) -> int:
     from roughsense.app.report import find_runs, write_report
     from roughsense.errors import ArgumentError
+    from roughsense.io import runfolder as rf
+    from roughsense.io.atomic import restaged
 
     runs = find_runs(args.outdir)
     if args.output and len(runs) > 1:
         raise ArgumentError(f"-o names one file but {args.outdir} holds {len(runs)} runs: leave -o out")
     for r in runs:
-        out = write_report(r, args.output, render_3d=not args.no_3d)
+        if args.output:
+            out = write_report(r, args.output, render_3d=not args.no_3d)
+        else:  # added to the run folder as a whole, its summary naming it (every file of the run)
+            with restaged(r) as stage:
+                write_report(r, stage / rf.REPORT_HTML, render_3d=not args.no_3d)
+                rf.list_in_summary(stage)
+            out = r / rf.REPORT_HTML
         print(f"wrote {out}")
     return 0
