@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from roughsense.app.pipeline import RunResult
-from roughsense.app.signals import SIGNAL_REASONS, reason
+from roughsense.app.signals import SIGNAL_REASONS, held, reason
 from roughsense.config import Config
 from roughsense.errors import RunError
 from roughsense.io import runfolder as rf
@@ -157,7 +157,8 @@ def run_live(
     if node.recorder is not None and node.recorded is None:
         res.problems.append(f"--record {record}: the bag could not be written: {node.recorder.error}")
     if outdir is not None:
-        res.write(outdir, plots=plots)
+        with held():  # a signal while writing: the outputs end complete, then it is raised
+            res.write(outdir, plots=plots)
     if error is not None:
         where = f"; the outputs of what was received are in {outdir} (flagged partial)" if outdir else ""
         err = RunError(f"live run stopped midway: {res.reason}{where}")
