@@ -841,8 +841,8 @@ def from_dict(d: dict | None, source: str = "config") -> Config:
             vals[k] = v
         try:
             kwargs[name] = cls(**vals)
-        except ConfigError:
-            raise
+        except ConfigError as e:  # a section's own checks (live: __post_init__): name the file too
+            raise ConfigError(f"{source}: {e}") from None
         except TypeError as e:  # pragma: no cover - guarded by the key check above
             raise ConfigError(f"{source}: section '{name}': {e}") from None
     try:

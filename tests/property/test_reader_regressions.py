@@ -134,3 +134,17 @@ def test_pointcloud2_field_name_with_a_newline_keeps_the_error_on_one_line():
     ) as e:
         decode_pointcloud2(msg, source="/cloud")
     assert "\n" not in str(e.value)
+
+
+def test_config_error_of_a_section_check_names_the_file(tmp_path):
+    """atheris (config target): live.cmd_vel_type with a byte changed gave an error without the
+    file (the section's own __post_init__ check was re-raised unprefixed)."""
+    from roughsense.config import load_config
+    from roughsense.errors import ConfigError
+
+    p = tmp_path / "c.yaml"
+    p.write_text("live:\n  cmd_vel_type: geometry_msgs?msg/Twist\n")
+    with pytest.raises(
+        ConfigError, match=rf"^{p}: live\.cmd_vel_type = 'geometry_msgs\?msg/Twist': expected one of"
+    ):
+        load_config(p)
