@@ -78,9 +78,84 @@ def _open(p: Path):
         sel = laspy.DecompressionSelection
         kw["decompression_selection"] = sel.XY_RETURNS_CHANNEL | sel.Z
     try:
-        return laspy.open(p, **kw)
-    except Exception as e:  # laspy raises LaspyException, ValueError, struct errors on foreign files
+        r = laspy.open(p, **kw)
+    except BaseException as e:  # laspy raises LaspyException, ValueError, struct errors on foreign files
+        if not _reader_error(e):
+            raise
         raise InputFileError(f"{p} is not a readable LAS / LAZ file: {error_text(e)}") from None
+    if p.suffix.lower() == ".laz":
+        try:
+            _check_laz(p, r.header)
+        except BaseException:
+            r.close()
+            raise
+    return r
+
+
+def _reader_error(e: BaseException) -> bool:
+    """Whether ``e`` is a reader library's error on a damaged file: an Exception, or the panic
+    of a Rust extension (lazrs), which pyo3 raises as a BaseException (``PanicException``)."""
+    return isinstance(e, Exception) or type(e).__name__ == "PanicException"
+
+
+#: the LASzip VLR (user id "laszip encoded", record 22204): chunk size at byte 12 of its data;
+#: a chunk size of 2**32 - 1 means variable-sized chunks
+_LASZIP_VLR = ("laszip encoded", 22204)
+_VARIABLE_CHUNKS = 0xFFFFFFFF
+
+
+def _check_laz(p: Path, header) -> None:
+    """The LAZ chunk table checked before lazrs reads it: lazrs allocates the table from its
+    entry count and aborts the process (no Python exception) when that allocation fails, so a
+    damaged table offset or count (one flipped bit) must be refused here. The table offset (the
+    first 8 bytes of the point data, or the file's last 8 when they are -1) must lie between the
+    data and the end; its count must fit the bytes before it (a chunk holds at least one byte)
+    and, for fixed-size chunks, the declared points."""
+    import struct
+
+    vlr = next(
+        (v for v in header.vlrs if (getattr(v, "user_id", ""), getattr(v, "record_id", 0)) == _LASZIP_VLR),
+        None,
+    )
+    data = bytes(getattr(vlr, "record_data", b"") or b"") if vlr is not None else b""
+    if len(data) < 34:
+        raise InputFileError(
+            f"{p}: damaged LAZ file: its LASzip VLR is {'missing' if vlr is None else f'{len(data)} bytes'} "
+            "(expected at least 34 bytes)"
+        )
+    chunk_size = struct.unpack_from("<I", data, 12)[0]
+    start = int(header.offset_to_point_data)
+    size = p.stat().st_size
+    n = int(header.point_count)
+    with open(p, "rb") as fh:
+        fh.seek(start)
+        raw = fh.read(8)
+        if len(raw) < 8:
+            raise InputFileError(f"{p}: truncated LAZ file: no chunk-table offset after the header")
+        table = struct.unpack("<q", raw)[0]
+        if table == -1:  # written as a stream: the offset is in the file's last 8 bytes
+            fh.seek(max(size - 8, 0))
+            table = struct.unpack("<q", fh.read(8).rjust(8, b"\0"))[0]
+        if not start + 8 <= table <= size - 8:
+            raise InputFileError(
+                f"{p}: damaged or truncated LAZ file: its chunk table is at byte {table}, expected "
+                f"between {start + 8} and {size - 8} (the file has {size} bytes)"
+            )
+        fh.seek(table)
+        _, chunks = struct.unpack("<II", fh.read(8))
+    most = table - (start + 8)
+    if chunk_size not in (0, _VARIABLE_CHUNKS):
+        most = min(most, -(-n // chunk_size) + 1)
+    if chunks > most or (n > 0 and chunks == 0):
+        raise InputFileError(
+            f"{p}: damaged LAZ file: its chunk table lists {chunks} chunks, expected 1 to {most} "
+            f"({n} points declared, chunks of {chunk_size if chunk_size != _VARIABLE_CHUNKS else 'variable'} points)"
+        )
+    if chunk_size not in (0, _VARIABLE_CHUNKS) and n > chunks * chunk_size:
+        raise InputFileError(
+            f"{p}: damaged LAZ file: {n} points declared, but its {chunks} chunks of {chunk_size} points "
+            f"hold at most {chunks * chunk_size}"
+        )
 
 
 def las_info(path: str | os.PathLike) -> LasInfo:
@@ -154,7 +229,9 @@ def read_las_range(path: str | os.PathLike, start: int, stop: int) -> np.ndarray
             out = _xyz(pts)
         except InputFileError:
             raise
-        except Exception as e:  # lazrs / numpy errors on damaged or cut data
+        except BaseException as e:  # lazrs / numpy errors (and lazrs panics) on damaged or cut data
+            if not _reader_error(e):
+                raise
             raise InputFileError(
                 f"{p}: points {start}..{stop} could not be read (a damaged or truncated file?): "
                 f"{error_text(e)}"
@@ -182,7 +259,9 @@ def iter_las_chunks(path: str | os.PathLike, chunk_points: int = 1_000_000) -> I
                 yield _xyz(pts)
         except InputFileError:
             raise
-        except Exception as e:  # lazrs / numpy errors on damaged or cut data
+        except BaseException as e:  # lazrs / numpy errors (and lazrs panics) on damaged or cut data
+            if not _reader_error(e):
+                raise
             raise InputFileError(
                 f"{p}: points from {done} on could not be read (a damaged or truncated file?): "
                 f"{error_text(e)}"
@@ -200,11 +279,10 @@ def read_las(path: str | os.PathLike, chunk_points: int = 4_000_000):
     info = las_info(p)
     if info.n_points == 0:
         raise PointCloudError(f"point cloud {p} has no points (its header declares 0)")
-    pts = np.empty((info.n_points, 3))
-    k = 0
-    for c in iter_las_chunks(p, chunk_points):
-        pts[k : k + c.shape[0]] = c
-        k += c.shape[0]
+    # the chunks as read, joined: memory follows the points the file holds, not its header's
+    # count (a damaged count of 2**33 points must not allocate 192 GB before the read fails)
+    parts = list(iter_las_chunks(p, chunk_points))
+    pts = np.concatenate(parts) if len(parts) > 1 else parts[0] if parts else np.empty((0, 3))
     ok = np.isfinite(pts).all(axis=1)  # scaled integers are finite unless a scale is not
     dropped = int((~ok).sum())
     if dropped:

@@ -148,3 +148,78 @@ def test_config_error_of_a_section_check_names_the_file(tmp_path):
         ConfigError, match=rf"^{p}: live\.cmd_vel_type = 'geometry_msgs\?msg/Twist': expected one of"
     ):
         load_config(p)
+
+
+# ----------------------------------------------------------------------------------- LAZ (lazrs)
+def _laz(tmp_path, edit) -> tuple:
+    """A small LAZ written by our writer, then ``edit(bytearray, start)`` applied (``start``: its
+    offset to the point data, where the chunk-table offset is)."""
+    import struct
+
+    from roughsense.io.las import write_las
+
+    rng = np.random.default_rng(0)
+    src = write_las(tmp_path / "src.laz", np.round(rng.uniform(-50, 50, (200, 3)), 3))
+    data = bytearray(src.read_bytes())
+    start = struct.unpack_from("<I", data, 96)[0]
+    edit(data, start)
+    p = tmp_path / "damaged.laz"
+    p.write_bytes(bytes(data))
+    return p
+
+
+def _read_las_in_a_subprocess(p) -> tuple[int, str]:
+    """read_las in a child process: a regression here aborts (SIGABRT) instead of raising."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys\nfrom roughsense.io.las import read_las\nfrom roughsense.errors import InputFileError\n"
+        f"try:\n    read_las({str(p)!r})\nexcept InputFileError as e:\n    print(e)\n    sys.exit(2)\n"
+    )
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    return r.returncode, r.stdout.strip()
+
+
+def test_laz_chunk_table_count_damaged_is_refused_not_a_process_abort(tmp_path):
+    """The LAZ chunk table's entry count overwritten (a flipped bit of its offset does the same):
+    lazrs allocated ~43 GB for it and aborted the process (SIGABRT, no message)."""
+    import struct
+
+    def edit(data, start):
+        table = struct.unpack_from("<q", data, start)[0]
+        struct.pack_into("<I", data, table + 4, 0xA0000000)
+
+    code, out = _read_las_in_a_subprocess(_laz(tmp_path, edit))
+    assert code == 2, (code, out)
+    assert "damaged.laz: damaged LAZ file: its chunk table lists 2684354560 chunks, expected 1 to 2" in out
+
+
+@pytest.mark.parametrize(
+    "edit,match",
+    [
+        # the chunk-table offset pointing past the end
+        (
+            lambda d, s: d.__setitem__(slice(s, s + 8), (2**40).to_bytes(8, "little")),
+            "its chunk table is at byte 1099511627776",
+        ),
+        # the point count (LAS 1.4, bytes 247-254) with bit 33 set: read_las allocated 192 GiB first
+        (
+            lambda d, s: d.__setitem__(251, d[251] | 2),
+            r"8589934792 points declared, but its 1 chunks of 50000 points",
+        ),
+        # the LASzip item size 30 -> 26 and the item count 1 -> 0: lazrs panics (a BaseException)
+        (lambda d, s: d.__setitem__(s - 4, 26), r"could not be read .*PanicException: mid > len"),
+        (
+            lambda d, s: d.__setitem__(s - 8, 0),
+            r"could not be read .*PanicException: There should be at least one LazItem",
+        ),
+    ],
+)
+def test_damaged_laz_is_a_one_line_input_file_error(tmp_path, edit, match):
+    from roughsense.io.las import read_las
+
+    p = _laz(tmp_path, edit)
+    with pytest.raises(InputFileError, match=match) as e:
+        read_las(p)
+    assert str(p) in str(e.value) and "\n" not in str(e.value)
