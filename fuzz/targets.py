@@ -66,6 +66,45 @@ def cloud(suffix: str):
     return target
 
 
+def las(suffix: str):
+    def target(data: bytes) -> None:
+        import numpy as np
+
+        from roughsense.errors import InputFileError, PointCloudError
+        from roughsense.io.chunked import chunked_cloud
+        from roughsense.io.las import las_info, read_las
+
+        p = WORK / f"in.{suffix}"
+        p.write_bytes(data)
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                n = las_info(p).n_points
+                cf = read_las(p)
+                cc = chunked_cloud(p)
+                parts = [cc.read(a, b)[0] for a, b in cc.ranges(97)]
+        except (InputFileError, PointCloudError) as e:
+            _one_line(e, p)
+            return
+        assert cf.n_read == n and np.isfinite(cf.points).all()
+        assert np.array_equal(np.concatenate(parts), cf.points)
+
+    return target
+
+
+def _seed_las(suffix: str) -> list[bytes]:
+    import numpy as np
+
+    from roughsense.io.las import write_las
+
+    rng = np.random.default_rng(0)
+    out = []
+    for n, fmt in ((150, 6), (40, 1)):
+        p = write_las(WORK / f"seed.{suffix}", np.round(rng.uniform(-50, 50, (n, 3)), 3), point_format=fmt)
+        out.append(p.read_bytes())
+    return out
+
+
 # ----------------------------------------------------------------------------------- PointCloud2
 def pointcloud2(data: bytes) -> None:
     """The bytes as a serialised ROS 2 (CDR) PointCloud2; what rosbags can deserialise is decoded."""
@@ -271,6 +310,8 @@ TARGETS = {
     "cloud_ply": (cloud("ply"), lambda: _seed_clouds("ply")),
     "cloud_pcd": (cloud("pcd"), lambda: _seed_clouds("pcd")),
     "cloud_npy": (cloud("npy"), _seed_npy),
+    "cloud_las": (las("las"), lambda: _seed_las("las")),
+    "cloud_laz": (las("laz"), lambda: _seed_las("laz")),
     "pointcloud2": (pointcloud2, _seed_pointcloud2),
     "imu_csv": (imu_csv, _seed_imu),
     "config": (config, _seed_config),
@@ -290,9 +331,11 @@ def main(argv: list[str]) -> None:
     with atheris.instrument_imports(include=["roughsense"]):
         import roughsense.config
         import roughsense.io.bags
+        import roughsense.io.chunked
         import roughsense.io.cloud_reader
         import roughsense.io.clouds
         import roughsense.io.imu_csv
+        import roughsense.io.las
         import roughsense.io.ros.pointcloud2  # noqa: F401
     if name.startswith("bag_"):
         _seed_bag(
