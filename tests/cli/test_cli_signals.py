@@ -113,9 +113,11 @@ def test_one_signal_while_writing_completes_the_outputs(bag, tmp_path):
     assert s["partial"] is False and s["files"] == sorted(p.name for p in out.iterdir())
 
 
-def test_second_signal_while_writing_says_nothing_written(bag, tmp_path):
+def test_second_signal_while_writing_says_nothing_written(bag, complete_run, tmp_path):
+    import shutil
+
     out = tmp_path / "o"
-    assert _run("none", "SIGINT", 0, bag, out).returncode == 0
+    shutil.copytree(complete_run, out)  # an earlier complete run (made once for the module)
     before = {p.name: p.read_bytes() for p in out.iterdir()}
     r = _run("write2", "SIGINT", 2, bag, out, "--force")
     assert r.returncode == 130 and "Traceback" not in r.stderr
