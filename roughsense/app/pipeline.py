@@ -19,6 +19,13 @@ like the paper's Table I), ``config.yaml`` (resolved) and ``summary.json`` (writ
 Ctrl-C or by an error midway still writes all of these for what was processed, with
 ``"partial": true`` and the reason in ``summary.json``.
 
+Memory stays flat over a long replay: with an output folder, the update and prediction logs
+stream to append-only CSV parts in a hidden staging folder beside it while the run goes
+(:class:`~roughsense.io.logspool.LogSpool`, at most 256 updates in memory) and are copied into
+the run folder at the end (``run_records(..., spool=FOLDER)`` does the same for a record stream);
+the spool is removed once the outputs are written (the result's tables are then read from them).
+``benchmarks/bench_soak.py`` measures it over a 1-hour simulated replay.
+
 A bag with IMU and poses but no ``PointCloud2`` topic runs **IMU-only** (``RunResult.imu_only``):
 no prediction is possible, so the map holds the observed V_imu of each cell along the driven path
 (heights from the poses); ``maps.png`` shows it, ``costmap_v_imu.ply`` replaces the corrected
