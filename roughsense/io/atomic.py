@@ -6,6 +6,7 @@ fails on a full disk or an unwritable folder names the target (:func:`write_erro
 
 from __future__ import annotations
 
+import contextlib
 import errno
 import os
 import re
@@ -100,19 +101,47 @@ def honour_umask(path: str | os.PathLike, directory: bool = False) -> None:
     os.chmod(path, (0o777 if directory else 0o666) & ~current_umask())
 
 
+TEMP_TAG = "tmp"  #: ``.<stem>.tmp-<pid>-<random><suffix>``: a file being written
+_TEMP_RE = re.compile(rf"^\..*\.{TEMP_TAG}-(\d+)-")
+_CLEANED: set[Path] = set()
+
+
+def clean_stale_temps(folder: str | os.PathLike) -> list[Path]:
+    """Remove the temporary files of :func:`atomic_path` that killed processes left in ``folder``
+    (those of processes still alive are kept); once per folder and process. Returns them."""
+    d = Path(folder)
+    key = d.resolve() if d.is_dir() else d
+    if key in _CLEANED or not d.is_dir():
+        return []
+    _CLEANED.add(key)
+    removed = []
+    for f in d.iterdir():
+        m = _TEMP_RE.match(f.name)
+        if m and not _alive(int(m.group(1))) and f.is_file():
+            with contextlib.suppress(OSError):
+                f.unlink()
+                removed.append(f)
+    return removed
+
+
 @contextmanager
 def atomic_path(path: str | os.PathLike, suffix: str | None = None) -> Iterator[Path]:
     """Yield a temporary path beside ``path``; on success it is renamed onto ``path``.
 
     ``suffix`` keeps the extension writers dispatch on (Open3D, numpy): default the target's.
     On an exception the temporary file is removed and ``path`` is left as it was. The final file's
-    mode follows the umask.
+    mode follows the umask. The temporary name ``.<stem>.tmp-<pid>-<random><suffix>`` says whose it
+    is: those of killed processes are removed by the next write into the folder
+    (:func:`clean_stale_temps`).
     """
     p = check_file_target(path, "output")
     try:
         p.parent.mkdir(parents=True, exist_ok=True)
+        clean_stale_temps(p.parent)
         fd, tmp = tempfile.mkstemp(
-            dir=p.parent, prefix=f".{p.stem}.", suffix=suffix if suffix is not None else p.suffix
+            dir=p.parent,
+            prefix=f".{p.stem}.{TEMP_TAG}-{os.getpid()}-",
+            suffix=suffix if suffix is not None else p.suffix,
         )
     except OSError as e:  # the folder cannot be created or written: name the file meant
         raise _named(e, p, always=True) from None

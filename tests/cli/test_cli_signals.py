@@ -187,6 +187,8 @@ def test_ctrl_c_while_importing_the_commands(monkeypatch, capsys):
 #   import:  while open3d's compiled module is being imported (an ImportError traceback before)
 #   written: once the n-th file is put in place (the others not yet written)
 #   hang:    prints WRITING at the n-th table of a run and waits there (SIGKILL from the test)
+#   hangtemp: prints WRITING when the n-th file is written (its temporary file, before the
+#            rename) and waits there
 DRIVER_ANY = r"""
 import os, signal, sys, time
 mode, sig, at = sys.argv[1], getattr(signal, sys.argv[2]), int(sys.argv[3])
@@ -229,6 +231,16 @@ elif mode == "hang":
             time.sleep(600)
         return real_csv(df, path)
     pipeline._csv = csv
+elif mode == "hangtemp":
+    from roughsense.io import atomic
+    real_umask = atomic.honour_umask
+    def umask(path, directory=False):
+        n["calls"] += 1
+        if n["calls"] == at:
+            print("WRITING", path, flush=True)
+            time.sleep(600)
+        return real_umask(path, directory)
+    atomic.honour_umask = umask
 from roughsense.cli import main
 sys.exit(main(sys.argv[4:]))
 """
@@ -391,3 +403,34 @@ def test_lazy_import_gives_back_the_keyboard_interrupt(monkeypatch):
     monkeypatch.setattr(importlib, "import_module", lambda name: (_ for _ in ()).throw(ImportError("no")))
     with pytest.raises(ImportError, match="no"):
         lazy.import_module("nothing")
+
+
+def test_sigkill_while_writing_a_map(cloud, tmp_path):
+    """Each file complete or absent (the one being written is a hidden temporary file); the next
+    write into the folder removes the killed process's temporary file."""
+    import numpy as np
+
+    from roughsense.cli import main
+
+    out = tmp_path / "m"
+    env = dict(os.environ, OPENBLAS_NUM_THREADS="1", ROUGHSENSE_PROGRESS="0", PYTHONPATH=str(ROOT))
+    cmd = [sys.executable, "-c", DRIVER_ANY, "hangtemp", "SIGKILL", "2", "map", str(cloud), "-o", str(out)]
+    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env, cwd=ROOT)
+    try:
+        line = p.stdout.readline().split()
+        assert line[:1] == ["WRITING"], p.stderr.read() if p.poll() is not None else line
+        p.kill()
+        p.wait(timeout=60)
+    finally:
+        if p.poll() is None:
+            p.kill()
+    names = sorted(q.name for q in out.iterdir())
+    temps = [n for n in names if n.startswith(".")]
+    assert [n for n in names if not n.startswith(".")] == ["site_costmap.npz"]  # the first, complete
+    assert temps == [Path(line[1]).name] and f".tmp-{p.pid}-" in temps[0]
+    with np.load(out / "site_costmap.npz") as z:
+        assert all(z[k].size for k in z.files)
+    assert main(["map", str(cloud), "-o", str(out), "-q"]) == 0
+    names = sorted(q.name for q in out.iterdir())
+    assert not [n for n in names if n.startswith(".")]  # the killed one's temporary file removed
+    assert names == ["config.yaml", "site_costmap.npz", "site_v_pc.ply", "site_v_pc.png"]
