@@ -92,6 +92,22 @@ def _open(p: Path):
     return r
 
 
+def _quiet():
+    """What lazrs prints while it decompresses kept off the terminal: a panic on damaged data
+    prints its message (and, under RUST_BACKTRACE, a 40-frame backtrace) to file descriptor 2
+    before it becomes the exception that is reported in one line. In the main thread only: the
+    descriptors are the process's, and a worker thread (a Dask task) must not swallow what the
+    other threads print meanwhile."""
+    import contextlib
+    import threading
+
+    from roughsense.io.clouds import _captured_output
+
+    if threading.current_thread() is not threading.main_thread():
+        return contextlib.nullcontext()
+    return _captured_output()
+
+
 def _reader_error(e: BaseException) -> bool:
     """Whether ``e`` is a reader library's error on a damaged file: an Exception, or the panic
     of a Rust extension (lazrs), which pyo3 raises as a BaseException (``PanicException``)."""
@@ -223,9 +239,10 @@ def read_las_range(path: str | os.PathLike, start: int, stop: int) -> np.ndarray
         if stop <= start:
             return np.empty((0, 3))
         try:
-            if start:
-                r.seek(start)
-            pts = r.read_points(stop - start)
+            with _quiet():
+                if start:
+                    r.seek(start)
+                pts = r.read_points(stop - start)
             out = _xyz(pts)
         except InputFileError:
             raise
@@ -252,8 +269,11 @@ def iter_las_chunks(path: str | os.PathLike, chunk_points: int = 1_000_000) -> I
         n = int(r.header.point_count)
         done = 0
         try:
-            for pts in r.chunk_iterator(int(chunk_points)):
-                if len(pts) == 0:
+            chunks = r.chunk_iterator(int(chunk_points))
+            while True:
+                with _quiet():  # not around the yield: the caller may print meanwhile
+                    pts = next(chunks, None)
+                if pts is None or len(pts) == 0:
                     break
                 done += len(pts)
                 yield _xyz(pts)

@@ -223,3 +223,15 @@ def test_damaged_laz_is_a_one_line_input_file_error(tmp_path, edit, match):
     with pytest.raises(InputFileError, match=match) as e:
         read_las(p)
     assert str(p) in str(e.value) and "\n" not in str(e.value)
+
+
+def test_map_of_a_laz_whose_decompressor_panics_prints_one_line(tmp_path, capfd):
+    """lazrs printed its panic (under RUST_BACKTRACE a 40-frame backtrace) on stderr above the
+    one-line error."""
+    from roughsense.cli import main
+
+    p = _laz(tmp_path, lambda d, s: d.__setitem__(s - 4, 26))
+    code = main(["map", str(p), "-o", str(tmp_path / "out")])
+    _, err = capfd.readouterr()
+    assert code == 2
+    assert err.count("\n") == 1 and err.startswith(f"error: {p}: points from 0 on could not be read"), err
