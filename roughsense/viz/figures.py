@@ -11,9 +11,9 @@ measure, once to write) and encoded at zlib level :data:`PNG_COMPRESS_LEVEL`. A 
 content reaches beyond its canvas (an artist placed outside it) and other formats are saved by
 ``savefig(bbox_inches="tight")``.
 
-:func:`preload` lets a command that draws after a long computation import matplotlib (and draw a
-throwaway figure, which loads the fonts) on a background thread meanwhile; :func:`pyplot` waits
-for it, so matplotlib is only ever used by one thread at a time.
+:func:`preload` lets a command that draws after a long computation import matplotlib on a
+background thread meanwhile; :func:`pyplot` waits for it, so matplotlib is only ever used by one
+thread at a time.
 """
 
 from __future__ import annotations
@@ -36,11 +36,11 @@ _preload: threading.Thread | None = None
 
 
 def preload() -> None:
-    """Start importing ``matplotlib.pyplot`` and drawing a small throwaway figure (title, colour
-    bar, hatch, legend: fonts and tick machinery loaded) on a daemon thread. For a command that
-    draws once its compiled kernels are done: they release the GIL, so where a core is free the
-    ~0.4 s of matplotlib's start-up cost no wall-clock time. Idempotent; a failure here is
-    silent (the figure's own import then raises it)."""
+    """Start importing ``matplotlib.pyplot`` on a daemon thread, for a command that draws once its
+    compiled kernels are done: they release the GIL, so where a core is free the ~0.3 s of
+    matplotlib's import cost no wall-clock time (on a busy machine they cost what they cost).
+    Idempotent; a failure here is silent (the figure's own import then raises it). Only the
+    import: drawing a throwaway figure meanwhile (fonts loaded) was measured to save nothing."""
     global _preload
     if _preload is None and "matplotlib.pyplot" not in sys.modules:
         _preload = threading.Thread(target=_warm, name="roughsense-preload-matplotlib", daemon=True)
@@ -49,17 +49,8 @@ def preload() -> None:
 
 def _warm() -> None:
     try:
-        plt = _pyplot()
-        fig, ax = plt.subplots(figsize=(2, 1.5))
-        im = ax.imshow(np.arange(4.0).reshape(2, 2), interpolation="nearest")
-        ax.add_patch(plt.Rectangle((0, 0), 1, 1, hatch="///", facecolor="none"))
-        ax.set_title("warm\nup")
-        ax.set_xlabel("x [m]")
-        fig.colorbar(im, ax=ax).set_label("v")
-        ax.legend(handles=[plt.Rectangle((0, 0), 1, 1, label="k")], fontsize=8)
-        render_cropped(fig, 30)
-        plt.close(fig)
-    except Exception:  # noqa: BLE001 - best effort; the real figure reports any problem
+        _pyplot()
+    except Exception:  # noqa: BLE001 - best effort; the figure's own import reports any problem
         pass
 
 
