@@ -18,6 +18,7 @@ thread at a time.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import sys
 import threading
@@ -48,10 +49,8 @@ def preload() -> None:
 
 
 def _warm() -> None:
-    try:
+    with contextlib.suppress(Exception):  # best effort: the figure's own import reports any problem
         _pyplot()
-    except Exception:  # noqa: BLE001 - best effort; the figure's own import reports any problem
-        pass
 
 
 def pyplot():
