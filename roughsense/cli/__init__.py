@@ -123,6 +123,9 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+#: commands whose -o names a folder (map and run check theirs themselves)
+FOLDER_OUTPUT = ("imu", "spectrum", "demo", "batch", "evaluate", "live")
+
 #: commands whose standard output is their product (kept under -q unless they write a file, -o)
 STDOUT_IS_OUTPUT = ("config", "info")
 
@@ -198,6 +201,10 @@ def _main(argv: list[str] | None, guard) -> int:
     if quiet and not (args.command in STDOUT_IS_OUTPUT and not getattr(args, "output", None)):
         sys.stdout = open(os.devnull, "w")  # noqa: SIM115 - restored and closed below
     try:
+        if args.command in FOLDER_OUTPUT and getattr(args, "output", None):
+            from roughsense.io.atomic import check_folder_target
+
+            check_folder_target(args.output)  # -o naming an existing file: one line, before any work
         return int(args._module.run(args) or 0)
     except RoughSenseError as e:
         print(f"error: {e}", file=sys.stderr)

@@ -40,7 +40,12 @@ WRITE_ERRNOS = {
     errno.EROFS: "read-only file system",
     errno.EACCES: "permission denied",
     errno.EPERM: "not permitted (an immutable folder?)",
+    errno.EEXIST: "a file of that name exists where a folder is needed",
+    errno.ENOTDIR: "a file stands where a folder is needed on that path",
+    errno.EISDIR: "it is a folder, a file is needed there",
 }
+#: of those, the ones about the path (not the disk or its permissions)
+PATH_ERRNOS = (errno.EEXIST, errno.ENOTDIR, errno.EISDIR)
 
 
 def write_error(e: OSError, output: str | os.PathLike | None = None) -> str | None:
@@ -50,6 +55,9 @@ def write_error(e: OSError, output: str | os.PathLike | None = None) -> str | No
     what = WRITE_ERRNOS.get(e.errno) if e.errno is not None else None
     if what is None:
         return None
+    if e.errno in PATH_ERRNOS:  # a file where a folder is expected, or the other way round
+        name = f" {unstaged(e.filename)}" if e.filename else f" in {output}" if output is not None else ""
+        return f"cannot write{name}: {what} (choose another output with -o)"
     full = e.errno in (errno.ENOSPC, errno.EDQUOT, errno.EFBIG)
     hint = (
         "free space, or choose another output folder with -o"
@@ -84,6 +92,21 @@ def check_file_target(path: str | os.PathLike, option: str = "-o") -> Path:
         if q.exists():
             if not q.is_dir():
                 raise ArgumentError(f"{option} {p}: {q} is an existing file, not a folder")
+            break
+    return p
+
+
+def check_folder_target(path: str | os.PathLike, option: str = "-o") -> Path:
+    """``path`` may be an output folder (existing or not): not an existing file, no existing file
+    among its parents; else a one-line :class:`~roughsense.errors.ArgumentError` naming ``option``."""
+    from roughsense.errors import ArgumentError
+
+    p = Path(path)
+    for q in (p, *p.parents):
+        if q.exists():
+            if not q.is_dir():
+                what = "is an existing file" if q == p else f"is under {q}, an existing file"
+                raise ArgumentError(f"{option} {p}: {what}, expected a folder for the outputs")
             break
     return p
 

@@ -167,3 +167,37 @@ def test_output_file_under_a_file(tmp_path, capsys):
     f.write_text("x")
     assert main(["config", "-o", str(f / "c.yaml")]) == 2
     _one_line_error(capsys.readouterr().err, str(f), "existing file")
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["evaluate", "{d}", "-o", "{f}"],
+        ["demo", "-o", "{f}"],
+        ["batch", "{d}", "-o", "{f}"],
+        ["imu", "{f}", "-o", "{f}/sub"],
+        ["spectrum", "--stationary", "{f}", "--moving", "{f}", "-o", "{f}"],
+    ],
+)
+def test_output_folder_given_as_a_file(tmp_path, capsys, argv):
+    """-o naming an existing file (or a folder under one) where a folder is expected: one line."""
+    f = tmp_path / "f.txt"
+    f.write_text("kept\n")
+    d = tmp_path / "d"
+    d.mkdir()
+    assert main([a.format(f=f, d=d) for a in argv]) == 2
+    _one_line_error(capsys.readouterr().err, str(f), "expected a folder")
+    assert f.read_text() == "kept\n" and list(d.iterdir()) == []
+
+
+def test_write_error_messages():
+    import errno
+
+    from roughsense.io.atomic import write_error
+
+    m = write_error(OSError(errno.ENOSPC, "No space left on device", "/data/.o.staging-12-ab/costmap.npz"))
+    assert m.startswith("cannot write /data/o/costmap.npz: no space left") and "/data/o are unchanged" in m
+    m = write_error(OSError(errno.EEXIST, "File exists", "/data/out"))
+    assert m.startswith("cannot write /data/out: a file of that name exists")
+    assert "in out/" in write_error(OSError(errno.EROFS, "Read-only file system"), "out/")
+    assert write_error(OSError(errno.ENOENT, "No such file", "x")) is None
