@@ -29,7 +29,11 @@ name                        content
 The run is written into a hidden sibling ``.<folder>.staging-<pid>-<random>`` and put in place of
 the folder whole at the end (:func:`roughsense.io.atomic.staged_folder`): the folder holds the
 earlier run or the new one, never a mix; an earlier run is replaced only with ``--force``
-(:func:`check_run_output`); staging folders of killed runs are removed by the next run.
+(:func:`check_run_output`); staging folders of killed runs are removed by the next run. Files
+added to a finished run (``roughsense evaluate``'s ``eval_*``, ``roughsense report``'s
+:data:`REPORT_HTML`, a live run's tables) go in the same way: the run is restaged (hard links,
+:func:`roughsense.io.atomic.restaged`), the files written beside it, the summary rewritten to name
+them (:func:`list_in_summary`) and the whole swapped in.
 
 ``roughsense map`` writes ``<stem>_costmap.npz`` (:func:`map_costmap`), ``<stem>_<layer>.png`` /
 ``.ply`` and :data:`CONFIG` (tiled: also :func:`map_tiles` and :func:`map_tile_table`);

@@ -434,3 +434,21 @@ def test_sigkill_while_writing_a_map(cloud, tmp_path):
     names = sorted(q.name for q in out.iterdir())
     assert not [n for n in names if n.startswith(".")]  # the killed one's temporary file removed
     assert names == ["config.yaml", "site_costmap.npz", "site_v_pc.ply", "site_v_pc.png"]
+
+
+def test_guard_holds_signals_in_a_deferred_block_and_raises_at_its_end():
+    from roughsense.app.signals import RunInterrupted, SignalGuard, held
+
+    done, before = [], signal.getsignal(signal.SIGTERM)
+    with SignalGuard() as g:
+        with pytest.raises(RunInterrupted) as ei, held():
+            os.kill(os.getpid(), signal.SIGHUP)
+            for _ in range(1000):  # Python code runs on: the signal is held
+                done.append(1)
+        assert len(done) == 1000 and ei.value.exit_code == 129 and g.received == signal.SIGHUP
+        with pytest.raises(RunInterrupted) as ei:  # outside a block: raised at once, as Ctrl-C is
+            os.kill(os.getpid(), signal.SIGTERM)
+            for _ in range(10**6):
+                time.sleep(0.01)
+        assert ei.value.exit_code == 143 and "SIGTERM" in ei.value.message
+    assert signal.getsignal(signal.SIGTERM) is before  # put back
