@@ -87,23 +87,30 @@ def cluster_client(
         "distributed.scheduler.worker-saturation": 1.0,
         "distributed.admin.tick.limit": "30s",  # a long numba compile is no event-loop stall worth a log
     }
+    from roughsense.app.signals import held
+
+    cluster = c = None
     with dask.config.set(settings):
-        cluster = LocalCluster(
-            n_workers=n,
-            threads_per_worker=1,
-            processes=True,
-            host="127.0.0.1",
-            # the scheduler's HTTP routes (and the dashboard where bokeh is installed) on a free
-            # loopback port: None would still bind 127.0.0.1:8787, and warn when that is taken
-            dashboard_address="127.0.0.1:0",
-            memory_limit=memory_limit,
-            env=worker_env(n),
-            silence_logs=40,
-        )
         try:
-            c = Client(cluster)
+            with held():  # a signal while the cluster starts: raised once it is up, then closed
+                cluster = LocalCluster(
+                    n_workers=n,
+                    threads_per_worker=1,
+                    processes=True,
+                    host="127.0.0.1",
+                    # the scheduler's HTTP routes (and the dashboard where bokeh is installed) on a
+                    # free loopback port: None would still bind 127.0.0.1:8787, and warn when taken
+                    dashboard_address="127.0.0.1:0",
+                    memory_limit=memory_limit,
+                    env=worker_env(n),
+                    silence_logs=40,
+                )
+                c = Client(cluster)
         except BaseException:
-            cluster.close()
+            for x in (c, cluster):
+                if x is not None:
+                    with contextlib.suppress(Exception):
+                        x.close()
             raise
     try:
         yield c
