@@ -72,7 +72,41 @@ def unsafe_frame(frame) -> bool:
     return False
 
 
-class SignalGuard:
+class _RaiseWhenSafe:
+    """Raise :class:`RunInterrupted` for a held signal at the first line of Python outside an
+    import or numba's callbacks: a trace function armed by the handler, removed once it raised."""
+
+    pending: int | None = None
+    _depth = 0
+    _armed = False
+    _saved_trace: Callable | None = None
+
+    def _arm(self, frame) -> None:
+        if self._armed:
+            return
+        self._armed, self._saved_trace = True, sys.gettrace()
+        sys.settrace(self._trace)
+        f = frame
+        while f is not None:  # the frames already running: their next line is traced too
+            f.f_trace = self._trace
+            f = f.f_back
+
+    def _disarm(self) -> None:
+        if self._armed:
+            self._armed = False
+            sys.settrace(self._saved_trace)
+
+    def _trace(self, frame, event, arg):
+        if self.pending is None or self._depth:
+            return self._trace
+        if unsafe_frame(frame):  # a new frame there: not traced line by line (its caller is)
+            return None if event == "call" else self._trace
+        signum, self.pending = self.pending, None
+        self._disarm()
+        raise RunInterrupted(signum)
+
+
+class SignalGuard(_RaiseWhenSafe):
     """SIGINT / SIGTERM / SIGHUP raise :class:`RunInterrupted` in Python code, never in an import
     or in numba's callbacks (held there and raised at the first safe line), never inside a
     :meth:`deferred` block (raised at its end). :attr:`received` is the first signal received."""
@@ -111,31 +145,6 @@ class SignalGuard:
         self.pending = None
         raise RunInterrupted(signum)
 
-    # the held signal is raised by a trace function at the first line outside the unsafe code
-    def _arm(self, frame) -> None:
-        if self._armed:
-            return
-        self._armed, self._saved_trace = True, sys.gettrace()
-        sys.settrace(self._trace)
-        f = frame
-        while f is not None:  # the frames already running: their next line is traced too
-            f.f_trace = self._trace
-            f = f.f_back
-
-    def _disarm(self) -> None:
-        if self._armed:
-            self._armed = False
-            sys.settrace(self._saved_trace)
-
-    def _trace(self, frame, event, arg):
-        if self.pending is None or self._depth:
-            return self._trace
-        if unsafe_frame(frame):  # a new frame there: not traced line by line (its caller is)
-            return None if event == "call" else self._trace
-        signum, self.pending = self.pending, None
-        self._disarm()
-        raise RunInterrupted(signum)
-
     @contextlib.contextmanager
     def deferred(self) -> Iterator[SignalGuard]:
         """Hold the signals for the block; one received meanwhile is raised at its end."""
@@ -163,14 +172,14 @@ def held() -> contextlib.AbstractContextManager:
     return _ACTIVE[-1].deferred() if _ACTIVE and _in_main_thread() else contextlib.nullcontext()
 
 
-class StopSignals:
+class StopSignals(_RaiseWhenSafe):
     """While entered (main thread only; elsewhere nothing is installed), SIGINT, SIGTERM and SIGHUP
     only set :attr:`received` (and call ``on_signal(signum)``, e.g. an event's ``set``): the
     handler runs in Python and never raises, so a signal that lands inside numba-compiled code
     waits for the kernel to return (no ``SystemError``, no crash) and the replay stops at the next
     record. Once :attr:`writing` is set, a further signal after the first raises
-    :class:`KeyboardInterrupt` (the user insists: the staged outputs are dropped and the folder is
-    left as it was)."""
+    :class:`RunInterrupted` (the user insists: the staged outputs are dropped and the folder is
+    left as it was), at once or, inside an import or a numba callback, at the first safe line."""
 
     def __init__(self, on_signal: Callable[[int], object] | None = None):
         self.received: int | None = None
@@ -188,7 +197,11 @@ class StopSignals:
     def _handle(self, signum, frame) -> None:
         if self.writing and self.received is not None:
             self.received, self.raised = signum, True
-            raise KeyboardInterrupt
+            if unsafe_frame(frame):  # in an import or a numba callback: at the first safe line
+                self.pending = signum
+                self._arm(frame)
+                return
+            raise RunInterrupted(signum)
         if self.received is None:
             self.received = signum
         if self.on_signal is not None:
@@ -198,6 +211,7 @@ class StopSignals:
         for s, old in self._old.items():
             signal.signal(s, old)
         self._old = {}
+        self._disarm()
 
 
 __all__ = ["SIGNAL_REASONS", "RunInterrupted", "SignalGuard", "StopSignals", "held", "reason", "unsafe_frame"]
