@@ -121,10 +121,11 @@ correction:  # Which correction is published as V_corrected, and the parts of th
   discount: 0.98  # [-] self-check: weight of the past per scored observation (memory 1/(1-discount))
   min_scored: 20.0  # [observations] self-check: a band keeps V_pc alone until this many (discounted) observations scored predictions in it
   prior_pc: 0.9  # [-] self-check: weight of V_pc alone before any evidence (the other models share the rest); the published mix stays within log(1/prior_pc)/blend_rate observations' error of V_pc
+  share: 0.0  # [-] self-check: fixed share of the exponential weights (each observation returns this fraction of the mix to the prior), so that V_pc is back within a few observations when the terrain changes under a model that led (0: plain exponential weights)
   significance: 0.0  # [sigma] self-check: a model replaces V_pc alone only where its paired error difference to V_pc is below zero by this many standard errors (0: no test)
   margin: 0.0  # [-] self-check: a model replaces V_pc alone only if its error is lower by this fraction
   blend: true  # [-] self-check: exponential-weights blend of the models instead of the single best
-  blend_rate: 4.0  # [1/(error*observation)] self-check: exponential weights prior * exp(-rate * N * (mean error - mean error of V_pc)), N the discounted number of observations that scored the band
+  blend_rate: 4.0  # [1/(error*observation)] self-check: exponential weights: each observation that scores a band lowers a model's log-weight by rate * (its mean error - that of V_pc)
 
 live:  # roughsense live: the ROS 2 graph (DDS) it joins, the QoS it reads with, the maps it publishes.
   domain_id: -1  # [-] DDS domain id (ROS_DOMAIN_ID); -1: the ROS_DOMAIN_ID environment variable, else 0

@@ -566,6 +566,14 @@ class CorrectionConfig:
         "published mix stays within log(1/prior_pc)/blend_rate observations' error of V_pc",
         lambda v: None if _is_num(v) and 0 < v < 1 else "must be a number in (0, 1)",
     )
+    share: float = setting(
+        0.0,
+        "-",
+        "self-check: fixed share of the exponential weights (each observation returns this fraction of "
+        "the mix to the prior), so that V_pc is back within a few observations when the terrain "
+        "changes under a model that led (0: plain exponential weights)",
+        lambda v: None if _is_num(v) and 0 <= v < 1 else "must be a number in [0, 1)",
+    )
     significance: float = setting(
         0.0,
         "sigma",
@@ -585,8 +593,8 @@ class CorrectionConfig:
     blend_rate: float = setting(
         4.0,
         "1/(error*observation)",
-        "self-check: exponential weights prior * exp(-rate * N * (mean error - mean error of V_pc)), "
-        "N the discounted number of observations that scored the band",
+        "self-check: exponential weights: each observation that scores a band lowers a model's "
+        "log-weight by rate * (its mean error - that of V_pc)",
         positive,
     )
 

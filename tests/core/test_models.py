@@ -115,15 +115,50 @@ def test_selfcheck_starts_from_vpc_and_moves_to_the_better_model():
     assert sc.weights()[0].tolist() == [0.0, 1.0]
     assert sc.weights()[1].tolist() == [1.0, 0.0]  # the far band saw nothing
     assert sc.mean_error()[0] == pytest.approx([0.30, 0.10])
-    # Hedge on the evidence: log(w1 / w0) = log(prior1 / prior0) + rate * N * (0.30 - 0.10), with
-    # N = the discounted number of scoring observations (not of predictions)
     n_obs = sum(0.98**k for k in range(30))
     assert sc.N[0] == pytest.approx(n_obs)
-    sc.blend, sc.rate, sc.prior_pc = True, 0.5, 0.8
-    sc._w = None
+    # Hedge on the evidence: log(w1 / w0) = log(prior1 / prior0) + rate * sum_k discount^k *
+    # (0.30 - 0.10), one term per scoring observation (not per prediction)
+    sc = SelfCheck(2, [1.0], discount=0.98, min_scored=10, blend=True, rate=0.5, prior_pc=0.8)
+    for _ in range(30):
+        sc.score(np.zeros(3, np.int64), np.array([[0.30, 0.10]] * 3), np.ones((3, 2)))
     w = sc.weights()[0]
     assert w.sum() == pytest.approx(1.0)
     assert w[1] / w[0] == pytest.approx(0.2 / 0.8 * math.exp(0.5 * n_obs * 0.2), rel=1e-9)
+
+
+def test_fixed_share_brings_vpc_back_soon_after_the_terrain_changes():
+    """Model 1 leads for 40 observations (error 0.1 vs 0.3), then the terrain changes (0.4 vs
+    0.1). Plain Hedge (no discount) needs as many observations to undo the advantage as it took to
+    build (40 * 0.2 / 0.3 ~ 27); fixed share keeps V_pc's log-weight within log(1 / (share *
+    prior_pc)) of the leader, so V_pc is back after a few: the step where w0 > w1 again, by hand."""
+
+    def back_after(share):
+        sc = SelfCheck(2, [1.0], discount=1.0, min_scored=0, blend=True, rate=4.0, prior_pc=0.5, share=share)
+        for _ in range(40):
+            sc.score(np.zeros(2, np.int64), np.array([[0.3, 0.1]] * 2), np.ones((2, 2)))
+        for k in range(1, 100):
+            sc.score(np.zeros(2, np.int64), np.array([[0.1, 0.4]] * 2), np.ones((2, 2)))
+            w = sc.weights()[0]
+            if w[0] > w[1]:
+                return k
+        return None
+
+    assert back_after(0.0) == 27  # 4 * (0.3 k) > 4 * 0.2 * 40 = 32  ->  k > 26.7
+    # by hand: with share 0.05 the leader's weight is at most 1 - 0.025, so log(w1 / w0) <=
+    # log(0.975 / 0.025) = 3.66 before the change; each observation then moves it by -1.2 and
+    # the share pulls it further towards 0: back within ceil(3.66 / 1.2) = 4 observations
+    k = back_after(0.05)
+    assert k is not None and k <= 4
+    w = 0.975
+    lr = math.log(w / (1 - w))
+    n = 0
+    while lr >= 0:  # the exact recursion, by hand
+        n += 1
+        a = 1.0 / (1.0 + math.exp(-(lr - 1.2)))  # Hedge step on the two-model mix
+        a = 0.95 * a + 0.05 * 0.5  # the share
+        lr = math.log(a / (1 - a))
+    assert k == n
 
 
 def test_hindsight_affine_error_is_zero_for_an_affine_relation():

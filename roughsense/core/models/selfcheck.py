@@ -6,17 +6,23 @@ error, the squared error and the squared standardised error ``(e / sigma)²``, a
 number ``N`` of observations that scored the band; each observation first multiplies the sums by
 ``discount`` (memory ``1 / (1 - discount)`` observations), then adds the predictions it scored.
 
-The published mix of a band is exponential weights (Hedge) on the evidence:
+The published mix of a band is exponential weights (Hedge) with fixed share (Herbster and
+Warmuth's "tracking the best expert"). Each band keeps log-weights ``L_m``, starting at the prior
+(``prior_pc`` on V_pc alone, the rest shared by the other models); each observation that scores
+the band moves them by its own mean errors (the predictions one observation scores are strongly
+correlated, so they count as one piece of evidence):
 
-    w_m ∝ prior_m · exp(-rate · N · (mean error_m - mean error_pc))
+    L_m <- log prior_m + discount * (L_m - log prior_m) - rate * (mean error_m - mean error_pc)
+    w = softmax(L);  w <- (1 - share) * w + share * prior;  L = log w
 
-``N · (mean error_m - mean error_pc)`` is the discounted cumulative loss difference to V_pc in
-units of observations (the predictions one observation scores are strongly correlated, so they
-count as one piece of evidence), ``prior_pc`` is the weight of V_pc alone before any evidence (the
-rest is shared by the other models). A model thus takes over only as its advantage accumulates,
-and the mix's loss stays within ``log(1 / prior_pc) / rate`` (+ the usual Hedge term) of V_pc's —
-the guarantee "never much worse than geometry alone". V_pc alone until a band was scored by
-``min_scored`` observations; ``blend: false`` publishes the mix's heaviest model only.
+A model thus takes over only as its advantage accumulates, and the mix's loss stays within
+``log(1 / prior_pc) / rate`` (+ the usual Hedge term) of V_pc's — the guarantee "never much worse
+than geometry alone". The share keeps every model's weight above ``share * prior``, so that when
+the terrain changes and the model that led becomes worse than V_pc, V_pc is back within
+``log(1 / (share * prior_pc)) / (rate * loss)`` observations instead of as many observations as
+the advantage took to build (the guarantee then holds against the best *sequence* of models).
+V_pc alone until a band was scored by ``min_scored`` (discounted) observations; ``blend: false``
+publishes the mix's heaviest model only.
 ``calibration(b, m)`` turns a model's own predictive variance into one that matches its observed
 errors (the ``v_std`` layer): the square of the 68.27th percentile of ``|e| / sigma`` over the last
 ``_Z_KEEP`` scored predictions of the band (the errors are far from Gaussian — bimodal where V_imu
@@ -44,6 +50,7 @@ class SelfCheck:
         margin: float = 0.0,
         significance: float = 0.0,
         prior_pc: float = 0.5,
+        share: float = 0.0,
     ):
         self.edges = np.asarray(edges, float)
         self.nb = self.edges.size + 1
@@ -54,6 +61,13 @@ class SelfCheck:
         self.rate = float(rate)
         self.margin = float(margin)
         self.prior_pc = float(prior_pc)
+        self.share = float(share)
+        prior = np.full(self.M, (1.0 - self.prior_pc) / max(self.M - 1, 1))
+        prior[0] = self.prior_pc if self.M > 1 else 1.0
+        self.prior = prior
+        with np.errstate(divide="ignore"):
+            self._logp = np.log(prior)
+        self.L = np.tile(self._logp, (self.nb, 1))  # log-weights of the mix per band
         self.S = np.zeros((self.nb, self.M))  # |e|
         self.Q = np.zeros((self.nb, self.M))  # e²
         self.Z = np.zeros((self.nb, self.M))  # (e / sigma)²
@@ -101,7 +115,9 @@ class SelfCheck:
         self.W += B.sum(axis=0)
         self.D += B.T @ d
         self.D2 += B.T @ (d * d)
-        self.N += B.any(axis=0)
+        seen = B.any(axis=0)
+        self.N += seen
+        self._hedge(B, err, seen)
         z = np.sqrt(z2)
         for b in np.unique(bands):
             zb = z[bands == b][-_Z_KEEP:]
@@ -109,6 +125,20 @@ class SelfCheck:
             self._zr[b][:, i] = zb.T
             self._zn[b] += zb.shape[0]
         self.n_scored += int(bands.size)
+
+    def _hedge(self, B: np.ndarray, err: np.ndarray, seen: np.ndarray) -> None:
+        """One observation's evidence (its mean error per band and model) into the log-weights."""
+        nb = B.sum(axis=0)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            e = (B.T @ err) / nb[:, None]  # (bands, M) this observation's mean errors
+        for b in np.nonzero(seen)[0]:
+            L = self._logp + self.discount * (self.L[b] - self._logp) - self.rate * (e[b] - e[b, 0])
+            if self.share > 0:
+                w = np.exp(L - L.max())
+                w = (1.0 - self.share) * w / w.sum() + self.share * self.prior
+                with np.errstate(divide="ignore"):
+                    L = np.log(w)
+            self.L[b] = L
 
     def mean_error(self) -> np.ndarray:
         """(bands, models) discounted mean absolute error; NaN where nothing was scored."""
@@ -123,10 +153,6 @@ class SelfCheck:
         w = np.zeros((self.nb, self.M))
         me = self.mean_error()
         ok = self.significant()
-        prior = np.full(self.M, (1.0 - self.prior_pc) / max(self.M - 1, 1))
-        prior[0] = self.prior_pc if self.M > 1 else 1.0
-        with np.errstate(divide="ignore"):
-            logp = np.log(prior)
         for b in range(self.nb):
             if self.N[b] < max(self.min_scored, 1e-12) or self.W[b] <= 0:
                 w[b, 0] = 1.0
@@ -134,7 +160,7 @@ class SelfCheck:
             # candidates: V_pc alone, and the models better than it by the margin (and the test)
             cand = ok[b] & np.isfinite(me[b]) & (me[b] <= (1.0 - self.margin) * me[b, 0])
             cand[0] = True
-            x = np.where(cand, logp - self.rate * self.N[b] * (me[b] - me[b, 0]), -np.inf)
+            x = np.where(cand, self.L[b], -np.inf)
             if self.blend:
                 e = np.exp(x - x.max())
                 w[b] = e / e.sum()

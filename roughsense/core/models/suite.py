@@ -79,10 +79,13 @@ class CorrectionSuite:
             margin=cc.margin,
             significance=cc.significance,
             prior_pc=cc.prior_pc,
+            share=cc.share,
         )
-        self._oxy = np.zeros((0, 2))
-        self._of = np.zeros((0, len(FEATURES)))
-        self._oy = np.zeros(0)
+        # the observations (cell centre, features at prediction time, V_imu) in buffers that grow
+        # by doubling; _oxy / _of / _oy are views of the filled part
+        self._obuf = np.zeros((64, 3 + len(FEATURES)))
+        self._n_obs = 0
+        self._set_views()
         self.variogram: Variogram | None = None
         self._lattice: LatticeCovariance | None = None
         # predictions kept for the self-check: a ring of the last _HISTORY updates, one row per
@@ -232,10 +235,14 @@ class CorrectionSuite:
             self.fp.update(f[[1]], v_imu)
         if self.reg is not None:
             self.reg.update(f[self.reg_cols], v_imu)
-        self._oxy = np.vstack([self._oxy, np.asarray(xy, float)[None]])
-        self._of = np.vstack([self._of, f[None]])
-        self._oy = np.append(self._oy, float(v_imu))
-        n = self._oy.size
+        n = self._n_obs
+        if n == self._obuf.shape[0]:
+            self._obuf = np.concatenate([self._obuf, np.zeros_like(self._obuf)])
+        self._obuf[n, :2] = xy
+        self._obuf[n, 2 : 2 + len(FEATURES)] = f
+        self._obuf[n, -1] = v_imu
+        n = self._n_obs = n + 1
+        self._set_views()
         if self.cc.kriging and (n % self.cc.kriging_refit == 0 or n in (10, 20)):
             idx = np.arange(max(0, n - _MAX_OBS), n)
             m = Model.FULL if Model.FULL in self.index else Model.KRIGING
@@ -247,6 +254,12 @@ class CorrectionSuite:
                 self.cc.length_scale0,
             )
         return step
+
+    def _set_views(self) -> None:
+        n, k = self._n_obs, len(FEATURES)
+        self._oxy = self._obuf[:n, :2]
+        self._of = self._obuf[:n, 2 : 2 + k]
+        self._oy = self._obuf[:n, -1]
 
     def published_model(self, band: int) -> int:
         """Index (into ``models``) of the model the self-check publishes for a band."""
