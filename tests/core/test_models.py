@@ -212,3 +212,25 @@ def test_lattice_covariance_equals_the_variogram_on_cell_centres():
     np.testing.assert_allclose(m2, m1, rtol=1e-9, atol=1e-12)
     np.testing.assert_allclose(v2, v1, rtol=1e-9, atol=1e-12)
     assert cov.table.shape[0] >= 110  # offsets up to 109 cells
+
+
+def test_vpc_interval_before_any_observation_is_the_uniform_std_then_its_own_errors():
+    """Before anything is observed V_pc's predictive std is that of a uniform score on [0, 1]
+    (1/sqrt(12) = 0.2887, not the vacuous 1); once a band is calibrated, ± v_std is the 68.27th
+    percentile of V_pc's own absolute errors there, whatever the prior std was."""
+    from roughsense.core.models.suite import CorrectionSuite
+
+    suite = CorrectionSuite(Config())
+    F = np.array([[0.2, 0.2, 0.2, 0.0, 0.3], [0.6, 0.6, 0.6, 0.1, 0.3]])
+    P, S = suite.predict(F, np.array([[0.125, 0.125], [0.375, 0.125]]))
+    np.testing.assert_allclose(S[0], [0.28867513, 0.28867513], rtol=1e-7)
+    np.testing.assert_array_equal(P[0], F[:, 0])
+    sc = suite.board
+    errs = []
+    for k in range(4):  # four observations, two predictions each, all in band 0
+        e = np.array([0.05, 0.30]) + 0.01 * k
+        err = np.tile(e[:, None], (1, len(suite.models)))
+        sc.score(np.zeros(2, np.int64), err, (err / S[0][0]) ** 2)
+        errs.extend(e)
+    half_width = S[0][0] * math.sqrt(sc.calibration()[0, 0])
+    assert half_width == pytest.approx(np.percentile(errs, 68.27), rel=1e-9)

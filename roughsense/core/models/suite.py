@@ -43,6 +43,10 @@ FEATURES = ("v_pc", "fp_mean", "fp_max", "slope", "speed")
 SUITE_LAYERS = ("v_paper", "v_std", "model", "fp_mean", "fp_max", "kr_paper", "kr_full")
 _HISTORY = 96  # updates whose predictions are kept for the self-check
 _MAX_OBS = 200  # observations (the most recent) used to fit a variogram
+#: V_pc's own predictive std before its intervals are calibrated by observations: the std of a
+#: uniform distribution on [0, 1] (nothing is known yet of where V_imu falls; 1 would make the
+#: first intervals cover everything)
+SIGMA_PRIOR = 1.0 / math.sqrt(12.0)
 _NO_WINDOW = np.iinfo(np.int64).min // 4  # window origin of an empty history row: no cell inside
 
 
@@ -145,6 +149,7 @@ class CorrectionSuite:
         for i, m in enumerate(self.models):
             if m is Model.PC:
                 P[i] = v
+                S[i] = SIGMA_PRIOR
             elif m is Model.PAPER:
                 P[i] = paper
                 S[i] = np.sqrt(s2p + paper_pvar)
