@@ -182,7 +182,8 @@ def test_ctrl_c_while_importing_the_commands(monkeypatch, capsys):
 # -- every command (issue 14 item 3): roughsense.cli.main's SignalGuard -----------------------------
 # mode, signal name, n, then the roughsense arguments. The signal goes to this process:
 #   numba:   in the n-th Python callback of a numba-compiled kernel (numba.core.serialize's
-#            _numba_unpickle, called from inside the kernel: where Ctrl-C used to segfault map);
+#            _numba_unpickle, called from inside the kernel: where Ctrl-C used to segfault map;
+#            numba-replay: the n-th from the replay's first record on);
 #            the wrapper is compiled under numba's file name, as the real callback is
 #   import:  while open3d's compiled module is being imported (an ImportError traceback before)
 #   written: once the n-th file is put in place (the others not yet written)
@@ -193,10 +194,22 @@ DRIVER_ANY = r"""
 import os, signal, sys, time
 mode, sig, at = sys.argv[1], getattr(signal, sys.argv[2]), int(sys.argv[3])
 n = {"calls": 0}
-if mode == "numba":
+if mode.startswith("numba"):
     import numba.core.serialize as ser
     real = ser._numba_unpickle
-    src = "def wrap(*a):\n    n['calls'] += 1\n    if n['calls'] == at:\n        os.kill(os.getpid(), sig)\n    return real(*a)\n"
+    n["counting"] = mode == "numba"
+    if mode == "numba-replay":  # count the callbacks from the replay's first record on
+        from roughsense.cli import run_cmd
+        from roughsense.core.estimator import Estimator
+        real_feed, real_warm = Estimator.feed, run_cmd.warm_kernels
+        def warm():
+            real_warm()
+            n["replay"] = True
+        def feed(self, rec):
+            n["counting"] = n.get("replay", False)
+            return real_feed(self, rec)
+        Estimator.feed, run_cmd.warm_kernels = feed, warm
+    src = "def wrap(*a):\n    n['calls'] += n['counting']\n    if n['counting'] and n['calls'] == at:\n        os.kill(os.getpid(), sig)\n    return real(*a)\n"
     ns = {"n": n, "at": at, "os": os, "sig": sig, "real": real}
     exec(compile(src, ser.__file__, "exec"), ns)
     ser._numba_unpickle = ns["wrap"]
@@ -452,3 +465,13 @@ def test_guard_holds_signals_in_a_deferred_block_and_raises_at_its_end():
                 time.sleep(0.01)
         assert ei.value.exit_code == 143 and "SIGTERM" in ei.value.message
     assert signal.getsignal(signal.SIGTERM) is before  # put back
+
+
+def test_run_ctrl_c_inside_a_compiled_kernel_mid_replay(bag, tmp_path):
+    """Was ``SystemError: CPUDispatcher(...) returned a result with an exception set``, exit 2: the
+    flag stops the replay at the next record, the partial outputs are written."""
+    out = tmp_path / "o"
+    r = _any("numba-replay", "SIGINT", 5, "run", str(bag), "-o", str(out))
+    _clean(r)
+    assert r.returncode == 130 and "flagged partial" in r.stderr
+    _check_partial(out, "Ctrl-C")
