@@ -136,6 +136,7 @@ CLI_OPTIONS = (
 
 
 def run(args) -> int:
+    from roughsense.app.signals import held
     from roughsense.io.costmap_source import load_costmap_source
     from roughsense.io.export import CROP_MARGIN_M, crop_for_export, export, export_format
     from roughsense.io.export.rosgrids import bag_format_of
@@ -161,7 +162,8 @@ def run(args) -> int:
     margin = CROP_MARGIN_M if args.margin is None else args.margin
     if not args.no_crop:
         cm = crop_for_export(cm, args.layer, margin)
-    written = export(cm, fmt.name, args.output, layer=args.layer, crop=False, **kw)
+    with held():  # the files of one export (a map's .yaml and its image) end complete together
+        written = export(cm, fmt.name, args.output, layer=args.layer, crop=False, **kw)
     g0, g = src.costmap.geometry, cm.geometry
     cut = "" if g == g0 else f" (cut from {g0.nx} x {g0.ny} to the known area + {margin:g} m)"
     print(f"{src.costmap_path}: {g.nx} x {g.ny} cells of {g.resolution} m{cut}, layers {', '.join(cm.names)}")

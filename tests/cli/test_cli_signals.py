@@ -475,3 +475,13 @@ def test_run_ctrl_c_inside_a_compiled_kernel_mid_replay(bag, tmp_path):
     _clean(r)
     assert r.returncode == 130 and "flagged partial" in r.stderr
     _check_partial(out, "Ctrl-C")
+
+
+def test_export_signal_after_its_first_file_ends_the_pair_complete(complete_run, tmp_path):
+    """A Nav2 map is a .yaml and its image: a signal after the first is held until both are written."""
+    r = _any(
+        "written", "SIGTERM", 1, "export", str(complete_run), "--format", "nav2", "-o", str(tmp_path / "map")
+    )
+    _clean(r)
+    assert r.returncode == 143 and "2 file(s) written, each complete" in r.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["map.pgm", "map.yaml"]
