@@ -77,6 +77,7 @@ def _open(p: Path):
         kw["laz_backend"] = laspy.LazBackend.Lazrs if laspy.LazBackend.Lazrs in backends else backends[0]
         sel = laspy.DecompressionSelection
         kw["decompression_selection"] = sel.XY_RETURNS_CHANNEL | sel.Z
+    _check_vlr_counts(p)
     try:
         r = laspy.open(p, **kw)
     except BaseException as e:  # laspy raises LaspyException, ValueError, struct errors on foreign files
@@ -106,6 +107,35 @@ def _quiet():
     if threading.current_thread() is not threading.main_thread():
         return contextlib.nullcontext()
     return _captured_output()
+
+
+def _check_vlr_counts(p: Path) -> None:
+    """The record counts of the LAS header checked against the file before laspy reads them:
+    laspy reads every variable-length record the header counts, so a flipped bit in the count
+    (2**25 records in a 2 KB file) took minutes and GBs. Each VLR takes at least its 54-byte
+    header before the point data; each extended VLR (LAS 1.4) 60 bytes from its start on."""
+    import struct
+
+    with open(p, "rb") as fh:
+        head = fh.read(375)
+    if len(head) < 227 or head[:4] != b"LASF":
+        return  # not LAS (or cut inside the header): laspy's own error says so
+    header_size, data_offset, n_vlrs = struct.unpack_from("<HII", head, 94)
+    room = data_offset - header_size
+    if n_vlrs * 54 > max(room, 0):
+        raise InputFileError(
+            f"{p}: damaged LAS header: it counts {n_vlrs} variable-length records, but the "
+            f"{max(room, 0)} bytes between its header and its points hold at most {max(room, 0) // 54}"
+        )
+    minor = head[25]
+    if minor >= 4 and len(head) >= 247:
+        evlr_start, n_evlrs = struct.unpack_from("<QI", head, 235)
+        size = p.stat().st_size
+        if n_evlrs and (evlr_start > size or n_evlrs * 60 > size - evlr_start):
+            raise InputFileError(
+                f"{p}: damaged LAS header: it counts {n_evlrs} extended variable-length records from "
+                f"byte {evlr_start}, the file has {size} bytes"
+            )
 
 
 def _reader_error(e: BaseException) -> bool:

@@ -235,3 +235,20 @@ def test_map_of_a_laz_whose_decompressor_panics_prints_one_line(tmp_path, capfd)
     _, err = capfd.readouterr()
     assert code == 2
     assert err.count("\n") == 1 and err.startswith(f"error: {p}: points from 0 on could not be read"), err
+
+
+@pytest.mark.parametrize("suffix", ["las", "laz"])
+def test_las_header_counting_millions_of_vlrs_is_refused_at_once(tmp_path, suffix):
+    """A flipped bit of the VLR count (byte 103: 2**25 + 1 records in a 2 KB file) made laspy read
+    records for minutes and GBs (found by a fork-per-input bit-flip hunt of read_las)."""
+    from roughsense.io.las import read_las, write_las
+
+    src = write_las(tmp_path / f"src.{suffix}", np.round(np.random.default_rng(0).uniform(-5, 5, (50, 3)), 3))
+    data = bytearray(src.read_bytes())
+    data[103] |= 2
+    p = tmp_path / f"d.{suffix}"
+    p.write_bytes(bytes(data))
+    with pytest.raises(
+        InputFileError, match=r"d\.la[sz]: damaged LAS header: it counts 33554433 variable-length records"
+    ):
+        read_las(p)
