@@ -239,7 +239,7 @@ def test_map_of_a_laz_whose_decompressor_panics_prints_one_line(tmp_path, capfd)
 
 @pytest.mark.parametrize("suffix", ["las", "laz"])
 def test_las_header_counting_millions_of_vlrs_is_refused_at_once(tmp_path, suffix):
-    """A flipped bit of the VLR count (byte 103: 2**25 + 1 records in a 2 KB file) made laspy read
+    """A flipped bit of the VLR count (byte 103: 2**25 records or more in a 2 KB file) made laspy read
     records for minutes and GBs (found by a fork-per-input bit-flip hunt of read_las)."""
     from roughsense.io.las import read_las, write_las
 
