@@ -141,6 +141,7 @@ def save_block_costmap(bcm: BlockCostMap, folder: str | os.PathLike, extra: dict
     import shutil
 
     folder = Path(folder)
+    _remove_stale_stages(folder)
     stage = folder.with_name(f".{folder.name}.{os.getpid()}.partial")
     shutil.rmtree(stage, ignore_errors=True)
     stage.mkdir(parents=True)
@@ -167,6 +168,24 @@ def save_block_costmap(bcm: BlockCostMap, folder: str | os.PathLike, extra: dict
         shutil.rmtree(stage, ignore_errors=True)
         raise
     return folder
+
+
+def _remove_stale_stages(folder: Path) -> None:
+    """Remove the staging folders of ``folder`` left by a process that no longer runs (killed)."""
+    import shutil
+
+    if not folder.parent.is_dir():
+        return
+    for p in folder.parent.glob(f".{folder.name}.*"):
+        pid = p.name[len(folder.name) + 2 :].split(".")[0]
+        if not (pid.isdigit() and p.suffix in (".partial", ".old")):
+            continue
+        try:
+            os.kill(int(pid), 0)
+        except ProcessLookupError:
+            shutil.rmtree(p, ignore_errors=True)
+        except OSError:  # another user's process: alive
+            pass
 
 
 def is_tiled(path: str | os.PathLike) -> bool:

@@ -94,3 +94,20 @@ def test_saved_and_read_back(base, tmp_path):
     assert any("1 tile(s) without a known cell left out" in str(x.message) for x in w)
     assert cm.geometry.shape == (36, 36)  # 32 x 32 known cells + 1 m, clipped at the map's edge
     assert np.isfinite(cm["v_pc"]).sum() == 1024
+
+
+def test_a_killed_writers_staging_folder_is_removed_by_the_next_save(base, tmp_path):
+    import subprocess
+    import sys
+
+    p = subprocess.Popen([sys.executable, "-c", "pass"])
+    p.wait()  # a pid that no longer runs
+    stale = tmp_path / f".m.tiles.{p.pid}.partial"
+    stale.mkdir()
+    (stale / "tile_0_0.npz").write_bytes(b"half")
+    alive = tmp_path / ".m.tiles.1.partial"  # pid 1 runs: another writer's, left alone
+    alive.mkdir()
+    res = map_cloud(np.vstack([base, [[1e5, 1e5, 0.0]]]), CFG, progress=False)
+    save_block_costmap(res.costmap, tmp_path / "m.tiles")
+    assert not stale.exists() and alive.exists()
+    assert sorted(x.name for x in tmp_path.iterdir()) == [".m.tiles.1.partial", "m.tiles"]
