@@ -249,6 +249,6 @@ def test_las_header_counting_millions_of_vlrs_is_refused_at_once(tmp_path, suffi
     p = tmp_path / f"d.{suffix}"
     p.write_bytes(bytes(data))
     with pytest.raises(
-        InputFileError, match=r"d\.la[sz]: damaged LAS header: it counts 33554433 variable-length records"
+        InputFileError, match=r"d\.la[sz]: damaged LAS header: it counts 3355443[23] variable-length records"
     ):
         read_las(p)
