@@ -71,6 +71,7 @@ PCD_TYPES = {
 XYZ = ("x", "y", "z")
 _HEAD_CHUNK = 1 << 16
 _HEAD_MAX = 1 << 24  # a header longer than 16 MB is not a header
+MAX_PCD_COUNT = 1 << 16  # values of one PCD field per point (FPFH: 33, VFH: 308 ...)
 
 
 @dataclass(frozen=True)
@@ -362,6 +363,11 @@ def _pcd_header(p: Path, head: bytes, size: int) -> CloudHeader:
     for c in XYZ:
         if counts[fields.index(c)] < 1:
             raise InputFileError(f"{p}: PCD field '{c}' has COUNT 0, expected 1 or more")
+    big = [(f, k) for f, k in zip(fields, counts) if k > MAX_PCD_COUNT]
+    if big:  # NumPy cannot make a record field of 2**31 values (and no cloud has such a field)
+        raise InputFileError(
+            f"{p}: PCD field '{big[0][0]}' has COUNT {big[0][1]}, expected at most {MAX_PCD_COUNT}"
+        )
     data = (hdr["DATA"] or ["ascii"])[0].lower()
     if data not in ("ascii", "binary", "binary_compressed"):
         raise InputFileError(f"{p}: PCD 'DATA {data}': expected ascii, binary or binary_compressed")

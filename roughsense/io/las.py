@@ -121,7 +121,7 @@ def _check_vlr_counts(p: Path) -> None:
     if len(head) < 227 or head[:4] != b"LASF":
         return  # not LAS (or cut inside the header): laspy's own error says so
     header_size, data_offset, n_vlrs = struct.unpack_from("<HII", head, 94)
-    room = data_offset - header_size
+    room = min(data_offset, p.stat().st_size) - header_size  # an offset past the end holds nothing more
     if n_vlrs * 54 > max(room, 0):
         raise InputFileError(
             f"{p}: damaged LAS header: it counts {n_vlrs} variable-length records, but the "

@@ -252,3 +252,18 @@ def test_las_header_counting_millions_of_vlrs_is_refused_at_once(tmp_path, suffi
         InputFileError, match=r"d\.la[sz]: damaged LAS header: it counts 3355443[23] variable-length records"
     ):
         read_las(p)
+
+
+@pytest.mark.parametrize("count", [99999999991, 2**31, 65537])
+def test_pcd_field_count_beyond_a_numpy_record_is_a_one_line_error(tmp_path, count):
+    """atheris (cloud_pcd): COUNT 99999999991 was a ValueError traceback from NumPy ('dimension
+    does not fit into a C int') while the record type was built."""
+    p = tmp_path / "c.pcd"
+    p.write_bytes(
+        b"VERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT %d 1 1\nWIDTH 1\nHEIGHT 1\nPOINTS 1\n"
+        b"DATA binary\n" % count + bytes(12)
+    )
+    with pytest.raises(
+        InputFileError, match=rf"c\.pcd: PCD field 'x' has COUNT {count}, expected at most 65536"
+    ):
+        read_cloud(p)
