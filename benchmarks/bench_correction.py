@@ -23,20 +23,31 @@ computed once over the whole grid.
     .venv/bin/python benchmarks/bench_correction.py --profile    # + cProfile of score / correct_region
 
 ``benchmarks/run.py`` calls :func:`run_variants` and :func:`correct_map_times` in its worker.
+
+BLAS runs single-threaded here, as under the ``roughsense`` command (which sets
+``OPENBLAS_NUM_THREADS=1`` unless the environment says otherwise): the correction's dense solves
+are small (at most a few hundred rows), and OpenBLAS's thread pool makes them 10-70x slower in
+wall-clock time as soon as other work shares the cores (measured with a load of 10 on two cores:
+``correct_region`` p50 84 ms with the pool, 1.2 ms without).
 """
 
 from __future__ import annotations
 
-import argparse
-import cProfile
-import io
-import math
-import pstats
-import sys
-import time
-from pathlib import Path
+import os
 
-import numpy as np
+for _v in ("OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_v, "1")  # before numpy is imported (see above)
+
+import argparse  # noqa: E402
+import cProfile  # noqa: E402
+import io  # noqa: E402
+import math  # noqa: E402
+import pstats  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
 
 #: (label, what it is, correction overrides)
 VARIANTS = (
