@@ -13,19 +13,15 @@ cannot be parsed as a point cloud, or a cloud with no points. Reading a binary P
 
 from __future__ import annotations
 
-import contextlib
-import io
 import os
-import sys
-import tempfile
 import warnings
-from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from roughsense.errors import InputFileError, PointCloudError
+from roughsense.io.captured import captured_output
 from roughsense.io.error_text import error_text
 
 OPEN3D_SUFFIXES = (".ply", ".pcd", ".xyz", ".xyzn", ".xyzrgb", ".pts")
@@ -123,7 +119,7 @@ def _read_open3d(p: Path, expected: int | None = None) -> np.ndarray:
     prev = o3d.utility.get_verbosity_level()
     o3d.utility.set_verbosity_level(o3d.utility.VerbosityLevel.Warning)
     try:
-        with _captured_output() as said:
+        with captured_output() as said:
             pcd = o3d.io.read_point_cloud(p, remove_nan_points=False, remove_infinite_points=False)
             pts = np.array(pcd.points, dtype=np.float64)
     except MemoryError:
@@ -158,49 +154,6 @@ def _open3d_problem(text: str) -> str:
         if s and ("RPly" in s or "fail" in s.lower() or "error" in s.lower() or "WARNING" in s):
             return s.replace("[Open3D WARNING] ", "").replace("[Open3D ERROR] ", "").strip(" .")
     return ""
-
-
-@contextlib.contextmanager
-def _captured_output() -> Iterator[list[str]]:
-    """Capture what is printed meanwhile: through Python's sys.stdout / sys.stderr (Open3D's
-    logger prints there) and by C code to file descriptors 1 and 2 (RPly's errors). The text is
-    in the yielded list's first item afterwards."""
-    said = [""]
-    for stream in (sys.stdout, sys.stderr):
-        with contextlib.suppress(Exception):
-            stream.flush()
-    py = io.StringIO()
-    try:
-        saved = (os.dup(1), os.dup(2))
-    except OSError:  # no descriptors to redirect (embedded interpreter): Python's streams only
-        with contextlib.redirect_stdout(py), contextlib.redirect_stderr(py):
-            yield said
-        said[0] = py.getvalue()
-        return
-    with tempfile.TemporaryFile() as tmp:
-        os.dup2(tmp.fileno(), 1)
-        os.dup2(tmp.fileno(), 2)
-        try:
-            with contextlib.redirect_stdout(py), contextlib.redirect_stderr(py):
-                yield said
-        finally:
-            _c_flush()
-            os.dup2(saved[0], 1)
-            os.dup2(saved[1], 2)
-            os.close(saved[0])
-            os.close(saved[1])
-            tmp.seek(0)
-            said[0] = py.getvalue() + tmp.read(1 << 16).decode("utf-8", "replace")
-
-
-def _c_flush() -> None:
-    """fflush(NULL): C stdio buffers (Open3D prints through them) reach the captured descriptor."""
-    try:
-        import ctypes
-
-        ctypes.CDLL(None).fflush(None)
-    except Exception:
-        pass
 
 
 def _check_text_rows(p: Path, n_read: int) -> None:

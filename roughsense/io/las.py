@@ -102,11 +102,11 @@ def _quiet():
     import contextlib
     import threading
 
-    from roughsense.io.clouds import _captured_output
+    from roughsense.io.captured import captured_output
 
     if threading.current_thread() is not threading.main_thread():
         return contextlib.nullcontext()
-    return _captured_output()
+    return captured_output()
 
 
 def _check_vlr_counts(p: Path) -> None:
