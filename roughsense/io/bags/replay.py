@@ -61,6 +61,7 @@ from roughsense.config import BagConfig
 from roughsense.core.records import CloudMap, ImuBatch, ImuSample, Pose, Speed
 from roughsense.errors import BagError, PointCloudError
 from roughsense.io.bags.adapters import ADAPTERS, msgtypes
+from roughsense.io.bags.fastcdr import IMU, imu_decoder
 from roughsense.io.bags.report import BagReport, tally
 from roughsense.io.bags.scans import ScanIngest
 from roughsense.io.bags.storage import TopicSummary, bag_format, open_reader, topics_of
@@ -258,6 +259,7 @@ class Replay:
         errors = getattr(reader, "read_errors", [])
         n_errors = len(errors)
         it = reader.messages(connections=conns)
+        fast_imu = imu_decoder(reader)  # None: every message through rosbags
         while True:
             try:
                 item = next(it)
@@ -275,7 +277,9 @@ class Replay:
             rep.span = (first, max(src.position, rep.span[1] if rep.span else src.position))
             tally(rep.read, conn.topic)
             try:
-                msg = reader.deserialize(raw, conn.msgtype)
+                msg = fast_imu(raw) if fast_imu is not None and conn.msgtype == IMU else None
+                if msg is None:
+                    msg = reader.deserialize(raw, conn.msgtype)
             except Exception as e:  # noqa: BLE001 - AnyReaderError and whatever a garbage buffer raises
                 self._corrupt(conn.topic, bag_ns, e)
                 continue
