@@ -15,6 +15,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+import roughsense.core.kernels  # noqa: F401  (numba's BLAS probe without scipy.linalg, before these load)
+
 PC, PAPER, LINEAR = 0, 1, 2
 USE_V, USE_M, USE_X = 1, 2, 4
 
