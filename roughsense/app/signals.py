@@ -114,6 +114,7 @@ class SignalGuard(_RaiseWhenSafe):
     def __init__(self) -> None:
         self.received: int | None = None
         self.pending: int | None = None
+        self.mark = 0  #: what the command had written when it started (io.atomic.written_mark)
         self._depth = 0
         self._armed = False
         self._saved_trace: Callable | None = None

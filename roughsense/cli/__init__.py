@@ -176,7 +176,10 @@ def main(argv: list[str] | None = None) -> int:
 
     # SIGINT / SIGTERM / SIGHUP raise RunInterrupted (exit 130 / 143 / 129, a message, no
     # traceback) in Python code, held while an import or a numba kernel's callback is running
+    from roughsense.io.atomic import written_mark
+
     with SignalGuard() as guard:
+        guard.mark = written_mark()  # what this command writes: written_since(mark)
         try:
             return _main(argv, guard)
         except KeyboardInterrupt as e:  # one that lands outside the command (parsing, imports)
@@ -227,12 +230,12 @@ def _main(argv: list[str] | None, guard) -> int:
 def _interrupted(e: BaseException, guard) -> int:
     """The message and exit code of a command stopped by a signal (130 / 143 / 129)."""
     from roughsense.app.signals import reason
-    from roughsense.io.atomic import written_since_start
+    from roughsense.io.atomic import written_since
 
     signum = getattr(e, "signum", None) or guard.received or 2
     message = getattr(e, "message", None)
     if not message or message == reason(signum):  # no word from the command on its outputs
-        files = [p for p in written_since_start() if p.exists()]  # not those of a dropped staging
+        files = [p for p in written_since(guard.mark) if p.exists()]  # not a dropped staging's
         message = reason(signum) + (
             f": stopped; {len(files)} file(s) written, each complete ({', '.join(map(str, files[:3]))}"
             + (", ..." if len(files) > 3 else "")

@@ -1,11 +1,12 @@
 """Atomic file writes: a half-written output never replaces a good one, and what is written
 honours the umask (``tempfile.mkstemp`` creates mode 0600; the final file gets ``0666 & ~umask``
 like any file ``open()`` creates). Every file and folder put in place is noted
-(:func:`written_since_start`: what a command stopped by a signal says it wrote), and a write that
+(:func:`written_since`: what a command stopped by a signal says it wrote), and a write that
 fails on a full disk or an unwritable folder names the target (:func:`write_error`)."""
 
 from __future__ import annotations
 
+import collections
 import contextlib
 import errno
 import os
@@ -16,20 +17,25 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
-#: what was put in place by this process (the first ones, then only counted): a command stopped by
-#: a signal says what it wrote
-_WRITTEN: list[Path] = []
-_WRITTEN_KEEP = 1000
+#: what was put in place by this process: (its number, path) of the last 1000, and how many in all
+_WRITTEN: collections.deque[tuple[int, Path]] = collections.deque(maxlen=1000)
+_N_WRITTEN = [0]
 
 
 def _note_written(path: Path) -> None:
-    if len(_WRITTEN) < _WRITTEN_KEEP:
-        _WRITTEN.append(path)
+    _WRITTEN.append((_N_WRITTEN[0], path))
+    _N_WRITTEN[0] += 1
 
 
-def written_since_start() -> list[Path]:
-    """The files and folders this process put in place (atomically), in order (at most 1000)."""
-    return list(_WRITTEN)
+def written_mark() -> int:
+    """How many files and folders this process has put in place so far (for :func:`written_since`)."""
+    return _N_WRITTEN[0]
+
+
+def written_since(mark: int = 0) -> list[Path]:
+    """The files and folders put in place (atomically) since :func:`written_mark` returned ``mark``,
+    in order (at most the last 1000): what a command stopped by a signal says it wrote."""
+    return [p for i, p in _WRITTEN if i >= mark]
 
 
 #: errors of a write that the user fixes by freeing space or choosing another folder
