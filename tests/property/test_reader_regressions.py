@@ -267,3 +267,22 @@ def test_pcd_field_count_beyond_a_numpy_record_is_a_one_line_error(tmp_path, cou
         InputFileError, match=rf"c\.pcd: PCD field 'x' has COUNT {count}, expected at most 65536"
     ):
         read_cloud(p)
+
+
+def test_ros2_metadata_with_a_text_message_count_is_a_bag_error(tmp_path):
+    """atheris (bag_ros2_metadata): a message count made text in metadata.yaml was a TypeError
+    traceback from rosbags' topic list ('int' + 'str')."""
+    import re
+
+    from roughsense.errors import BagError
+    from roughsense.io.bags import open_bag, ros_messages, write_messages
+    from tests.property.test_bags import small_run
+
+    p = write_messages(tmp_path / "run", ros_messages(small_run(), fmt="ros2"), "ros2")
+    meta = p / "metadata.yaml"
+    text = meta.read_text()
+    assert "message_count: 100" in text
+    meta.write_text(re.sub(r"message_count: 100\b", "message_count: '1x0'", text))
+    with pytest.raises(BagError, match=rf"^cannot read bag {p}: its topic list could not be made") as e:
+        open_bag(p)
+    assert "\n" not in str(e.value)

@@ -9,6 +9,7 @@ ROS 1 ``.bag``, ROS 2 sqlite3 (a bag folder or its ``.db3``) and ROS 2 mcap (a f
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 from dataclasses import dataclass
@@ -110,8 +111,18 @@ def _guarded(reader):
 
 
 def topics_of(reader) -> dict[str, TopicSummary]:
-    """``{topic: TopicSummary}`` of an open reader."""
-    return {name: TopicSummary(info.msgtype, int(info.msgcount)) for name, info in reader.topics.items()}
+    """``{topic: TopicSummary}`` of an open reader; a BagError naming the bag when its topic list
+    cannot be made (rosbags adds up the per-file counts of metadata.yaml: a damaged count that is
+    text was a TypeError traceback)."""
+    try:
+        return {name: TopicSummary(info.msgtype, int(info.msgcount)) for name, info in reader.topics.items()}
+    except Exception as e:  # noqa: BLE001 - rosbags computes the list lazily from damaged metadata
+        paths = getattr(reader, "paths", None) or [getattr(reader, "path", "?")]
+        with contextlib.suppress(Exception):
+            reader.close()
+        raise BagError(
+            f"cannot read bag {paths[0]}: its topic list could not be made (damaged metadata?): {error_text(e)}"
+        ) from None
 
 
 def format_topics(topics: dict[str, TopicSummary]) -> str:
