@@ -56,7 +56,11 @@ def pair_errors(
     each other model column of the log (v_paper, v_footprint, ...) its value and error e_<model>;
     v_std and model when logged."""
     cols = ["update", "shift", "distance", "kx", "ky", "v_pc", "v_corrected", "v_imu", "e_pc", "e_corrected"]
-    extra = [c for c in (*MODEL_COLUMNS, "v_std", "model") if predictions is not None and c in predictions]
+    extra = [
+        c
+        for c in (*MODEL_COLUMNS, "v_std", "v_hw95", "model")
+        if predictions is not None and c in predictions
+    ]
     if updates is None or len(updates) == 0 or predictions is None or len(predictions) == 0:
         return pd.DataFrame(columns=cols + extra)
     upd = updates.sort_values("index").reset_index(drop=True)
@@ -278,19 +282,21 @@ def model_table(pairs: pd.DataFrame, edges: tuple[float, float] | None = None) -
 
 def coverage(pairs: pd.DataFrame) -> dict:
     """How often the observation falls inside the published 68 % / 95 % intervals
-    (``v_corrected ± v_std`` and ``± 1.96 v_std``)."""
+    (``v_corrected ± v_std`` and ``± v_hw95``; ``± 1.96 v_std`` for a log without ``v_hw95``)."""
     if len(pairs) == 0 or "v_std" not in pairs:
         return {"n": 0, "cov68": np.nan, "cov95": np.nan}
     s = pairs["v_std"].to_numpy(float)
+    h = pairs["v_hw95"].to_numpy(float) if "v_hw95" in pairs else 1.96 * s
     e = pairs["e_corrected"].to_numpy(float)
-    ok = np.isfinite(s) & np.isfinite(e)
+    ok = np.isfinite(s) & np.isfinite(h) & np.isfinite(e)
     if not ok.any():
         return {"n": 0, "cov68": np.nan, "cov95": np.nan}
     return {
         "n": int(ok.sum()),
         "cov68": float(np.mean(e[ok] <= s[ok])),
-        "cov95": float(np.mean(e[ok] <= 1.96 * s[ok])),
+        "cov95": float(np.mean(e[ok] <= h[ok])),
         "median_std": float(np.median(s[ok])),
+        "median_hw95": float(np.median(h[ok])),
     }
 
 

@@ -90,6 +90,7 @@ class UpdateRecord:
     pred_v_pc: np.ndarray = field(default_factory=lambda: np.zeros(0, np.float32))
     pred_v_corrected: np.ndarray = field(default_factory=lambda: np.zeros(0, np.float32))
     pred_v_std: np.ndarray = field(default_factory=lambda: np.zeros(0, np.float32))
+    pred_v_hw95: np.ndarray = field(default_factory=lambda: np.zeros(0, np.float32))
     pred_model: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int8))
     #: every correction model's prediction of those cells, (models, n), in ``Estimator.models`` order
     pred_models: np.ndarray = field(default_factory=lambda: np.zeros((0, 0), np.float32))
@@ -356,14 +357,14 @@ class Estimator:
         xy = np.c_[(pkx + 0.5) * res, (pky + 0.5) * res]
         p = self.pose
         dist = np.hypot(xy[:, 0] - p.x, xy[:, 1] - p.y)
-        P, pub, std, code = self.suite.correct_region(
+        P, pub, std, hw95, code = self.suite.correct_region(
             cm.layers, rr, cc, xy, dist, cell_keys64(pkx, pky), self.speed
         )
-        return pkx, pky, cm.layers["v_pc"][rr, cc].copy(), P, pub, std, code
+        return pkx, pky, cm.layers["v_pc"][rr, cc].copy(), P, pub, std, hw95, code
 
     def _record(self, pose, kx, ky, left, v_pc_left, v_corr_prior, obs, reason, tm, region) -> UpdateRecord:
         P = self.rls.P
-        pkx, pky, vp, models, pub, std, code = region
+        pkx, pky, vp, models, pub, std, hw95, code = region
         return UpdateRecord(
             index=len(self.updates),
             t=pose.t,
@@ -391,6 +392,7 @@ class Estimator:
             pred_v_pc=vp,
             pred_v_corrected=pub.astype(np.float32),
             pred_v_std=std.astype(np.float32),
+            pred_v_hw95=hw95.astype(np.float32),
             pred_model=code.astype(np.int8),
             pred_models=models.astype(np.float32),
         )
@@ -431,7 +433,7 @@ class Estimator:
         names = [f"v_{m.key}" for m in self.models if m is not Model.PC]
         if not records:
             return pd.DataFrame(
-                columns=["update", "t", "kx", "ky", "v_pc", "v_corrected", "v_std", "model", *names]
+                columns=["update", "t", "kx", "ky", "v_pc", "v_corrected", "v_std", "v_hw95", "model", *names]
             )
         n = [u.pred_kx.size for u in records]
         allm = np.concatenate([u.pred_models.reshape(len(self.models), -1) for u in records], axis=1)
@@ -445,6 +447,7 @@ class Estimator:
                 "v_pc": np.concatenate([u.pred_v_pc for u in records]),
                 "v_corrected": np.concatenate([u.pred_v_corrected for u in records]),
                 "v_std": np.concatenate([u.pred_v_std for u in records]),
+                "v_hw95": np.concatenate([u.pred_v_hw95 for u in records]),
                 "model": np.concatenate([u.pred_model for u in records]),
                 **extra,
             }

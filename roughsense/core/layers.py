@@ -73,7 +73,15 @@ LAYERS: dict[str, Layer] = _layers(
         "v_std",
         "std of V_corrected",
         "score",
-        description="predictive standard deviation of V_corrected (same unit as the scores)",
+        description="predictive standard deviation of V_corrected (same unit as the scores): "
+        "V_corrected ± v_std is a 68 % interval",
+    ),
+    Layer(
+        "v_hw95",
+        "95 % half-width of V_corrected",
+        "score",
+        description="half-width of the 95 % interval of V_corrected (calibrated on its own: the "
+        "errors are heavy-tailed, so it is more than 1.96 v_std)",
     ),
     Layer(
         "v_paper",

@@ -183,6 +183,11 @@ def test_selfcheck_interval_calibration_is_the_68th_percentile_of_standardised_e
     cal = sc.calibration()
     np.testing.assert_allclose(np.sqrt(cal[0]), np.percentile(z, 68.27, axis=0), rtol=1e-12)
     assert cal[1].tolist() == [1.0, 1.0]  # band 1 never scored
+    # the 95 % half-width has its own percentile (bimodal errors: far more than 1.96 x the 68 %)
+    cal95 = sc.calibration95()
+    np.testing.assert_allclose(np.sqrt(cal95[0]), np.percentile(z, 95.0, axis=0), rtol=1e-12)
+    assert cal95[1].tolist() == [1.96**2, 1.96**2]
+    assert np.sqrt(cal95[0, 1]) > 1.96 * np.sqrt(cal[0, 1])
     inside = (z <= np.sqrt(cal[0])).mean(axis=0)
     assert np.all(np.abs(inside - 0.6827) < 0.03)
 

@@ -5,8 +5,8 @@ Per known cell (``v_pc`` finite): the paper's line ``clip(alpha v + beta)`` into
 published far-band model into ``v_corrected``: V_pc itself, the paper's line, or a linear model
 ``clip(c + w_v v + w_m fp_mean + w_x fp_max)`` (the terms whose ``use`` bit is set), optionally
 plus the kriged residual ``kr`` where it is known (then clipped again); a cell the linear model
-cannot predict (a footprint value unknown) gets the paper's line. ``v_std`` and ``model`` get the
-constants ``std`` and ``code``. Unknown cells get NaN everywhere. The arithmetic is float32 in the
+cannot predict (a footprint value unknown) gets the paper's line. ``v_std``, ``v_hw95`` and
+``model`` get the constants ``std``, ``hw95`` and ``code``. Unknown cells get NaN everywhere. The arithmetic is float32 in the
 order numpy would do it, so the result is bit-identical to the array expression it replaces.
 """
 
@@ -32,7 +32,27 @@ def _clip01(x):
 
 @njit(cache=True)
 def correct_map_pass(
-    v, fm, fx, kr, alpha, beta, kind, c, wv, wm, wx, use, add_kr, std, code, paper, out, vstd, model
+    v,
+    fm,
+    fx,
+    kr,
+    alpha,
+    beta,
+    kind,
+    c,
+    wv,
+    wm,
+    wx,
+    use,
+    add_kr,
+    std,
+    hw95,
+    code,
+    paper,
+    out,
+    vstd,
+    vhw,
+    model,
 ):
     nan = np.float32(np.nan)
     for i in range(v.size):
@@ -41,6 +61,7 @@ def correct_map_pass(
             paper[i] = nan
             out[i] = nan
             vstd[i] = nan
+            vhw[i] = nan
             model[i] = nan
             continue
         p = _clip01(x * alpha + beta)
@@ -66,6 +87,7 @@ def correct_map_pass(
             o = p
         out[i] = o
         vstd[i] = std
+        vhw[i] = hw95
         model[i] = code
 
 
@@ -79,6 +101,7 @@ def correct_map_layers(
     kr_layer: str | None = None,
     std: float = float("nan"),
     code: float = float("nan"),
+    hw95: float = float("nan"),
 ) -> None:
     """Run :func:`correct_map_pass` on a cost map's layer dict (2-D float32 arrays of one shape);
     ``coef`` = (intercept, w_v, w_m, w_x) of the linear model."""
@@ -109,38 +132,47 @@ def correct_map_layers(
         int(use),
         kr_layer is not None,
         f32(std),
+        f32(hw95),
         f32(code),
         flat("v_paper"),
         flat("v_corrected"),
         flat("v_std"),
+        flat("v_hw95"),
         flat("model"),
     )
 
 
 @njit(cache=True)
-def blend_region(P, S, bands, Wb, calb, codes, rr, cc, vcorr, vstd, model):
+def blend_region(P, S, bands, Wb, calb, cal95, codes, rr, cc, vcorr, vstd, vhw, model):
     """Per cell i of the region: the published mix ``sum_m W[b_i, m] P[m, i]``, its std
-    ``sqrt(sum_m W cal S²)`` and the code of the heaviest model (the first on ties), written into
-    the layers at ``(rr[i], cc[i])``; returns the three (n,) arrays."""
+    ``sqrt(sum_m W cal S²)``, its 95 % half-width ``sqrt(sum_m W cal95 S²)`` and the code of the
+    heaviest model (the first on ties), written into the layers at ``(rr[i], cc[i])``; returns
+    the four (n,) arrays."""
     M, n = P.shape
     pub = np.empty(n)
     std = np.empty(n)
+    hw = np.empty(n)
     code = np.empty(n, np.float32)
     for i in range(n):
         b = bands[i]
         acc = 0.0
         var = 0.0
+        var95 = 0.0
         best = 0
         for m in range(M):
             w = Wb[b, m]
             acc += w * P[m, i]
-            var += w * calb[b, m] * S[m, i] * S[m, i]
+            s2 = S[m, i] * S[m, i]
+            var += w * calb[b, m] * s2
+            var95 += w * cal95[b, m] * s2
             if w > Wb[b, best]:
                 best = m
         pub[i] = acc
         std[i] = np.sqrt(var)
+        hw[i] = np.sqrt(var95)
         code[i] = codes[best]
         vcorr[rr[i], cc[i]] = acc
         vstd[rr[i], cc[i]] = std[i]
+        vhw[rr[i], cc[i]] = hw[i]
         model[rr[i], cc[i]] = code[i]
-    return pub, std, code
+    return pub, std, hw, code

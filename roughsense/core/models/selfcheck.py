@@ -36,6 +36,7 @@ import numpy as np
 _Z_KEEP = 500  # standardised errors kept per band for the interval calibration (15-40 observations)
 _CAL_MIN_OBS = 3.0  # scoring observations before a band's intervals are calibrated
 _Q68 = 68.27  # percentile of |e| / sigma that makes +- v_std a 68 % interval
+_Q95 = 95.0  # percentile of |e| / sigma that makes +- v_hw95 a 95 % interval
 
 
 class SelfCheck:
@@ -84,7 +85,7 @@ class SelfCheck:
         # the last _Z_KEEP standardised absolute errors |e| / sigma per band (a ring per band)
         self._zr = np.zeros((self.nb, self.M, _Z_KEEP))  # contiguous per model: fast partial sorts
         self._zn = np.zeros(self.nb, np.int64)  # how many were written per band (ever)
-        self._cal: np.ndarray | None = None
+        self._cal: tuple[np.ndarray, np.ndarray] | None = None
 
     def band(self, dist: np.ndarray) -> np.ndarray:
         return np.searchsorted(self.edges, np.asarray(dist, float), side="right")
@@ -185,18 +186,30 @@ class SelfCheck:
         return out
 
     def calibration(self) -> np.ndarray:
-        """(bands, models) factor for the predictive variance (1 until a band was scored by
-        ``_CAL_MIN_OBS`` observations: an interval needs far less evidence than a model switch)."""
+        """(bands, models) factor for the predictive variance that makes ``± std`` a 68 % interval
+        (1 until a band was scored by ``_CAL_MIN_OBS`` observations: an interval needs far less
+        evidence than a model switch)."""
+        return self._calibrations()[0]
+
+    def calibration95(self) -> np.ndarray:
+        """(bands, models) the same factor for the 95 % half-width: the square of the 95th
+        percentile of ``|e| / sigma`` (the errors are heavy-tailed, so this is not 1.96² times the
+        68 % factor; ``1.96²`` until a band is calibrated)."""
+        return self._calibrations()[1]
+
+    def _calibrations(self) -> tuple[np.ndarray, np.ndarray]:
         if self._cal is not None:
             return self._cal
         cal = np.ones((self.nb, self.M))
+        cal95 = np.full((self.nb, self.M), 1.96**2)
         for b in range(self.nb):
             n = int(min(self._zn[b], _Z_KEEP))
             if n and self.N[b] >= _CAL_MIN_OBS:
-                q = _percentile(self._zr[b, :, :n], _Q68)
-                cal[b] = np.maximum(q, 1e-3) ** 2
-        self._cal = cal
-        return cal
+                q68, q95 = _percentiles(self._zr[b, :, :n], (_Q68, _Q95))
+                cal[b] = np.maximum(q68, 1e-3) ** 2
+                cal95[b] = np.maximum(q95, 1e-3) ** 2
+        self._cal = (cal, cal95)
+        return self._cal
 
     def rmse(self) -> np.ndarray:
         with np.errstate(invalid="ignore", divide="ignore"):
@@ -205,9 +218,14 @@ class SelfCheck:
 
 def _percentile(a: np.ndarray, q: float) -> np.ndarray:
     """``np.percentile(a, q, axis=-1)`` (linear interpolation) by a partial sort: O(n), not O(n log n)."""
+    return _percentiles(a, (q,))[0]
+
+
+def _percentiles(a: np.ndarray, qs) -> list[np.ndarray]:
+    """``np.percentile(a, q, axis=-1)`` for each ``q`` of ``qs``, from one partial sort."""
     n = a.shape[-1]
-    x = q / 100.0 * (n - 1)
-    lo = int(np.floor(x))
-    hi = min(lo + 1, n - 1)
-    part = np.partition(a, [lo, hi], axis=-1)
-    return part[..., lo] + (part[..., hi] - part[..., lo]) * (x - lo)
+    xs = [q / 100.0 * (n - 1) for q in qs]
+    los = [int(np.floor(x)) for x in xs]
+    his = [min(lo + 1, n - 1) for lo in los]
+    part = np.partition(a, sorted(set(los + his)), axis=-1)
+    return [part[..., lo] + (part[..., hi] - part[..., lo]) * (x - lo) for x, lo, hi in zip(xs, los, his)]

@@ -40,7 +40,7 @@ from roughsense.core.rls import Rls
 
 FEATURES = ("v_pc", "fp_mean", "fp_max", "slope", "speed")
 #: extra layers the suite keeps in the global cost map
-SUITE_LAYERS = ("v_paper", "v_std", "model", "fp_mean", "fp_max", "kr_paper", "kr_full")
+SUITE_LAYERS = ("v_paper", "v_std", "v_hw95", "model", "fp_mean", "fp_max", "kr_paper", "kr_full")
 _HISTORY = 96  # updates whose predictions are kept for the self-check
 _MAX_OBS = 200  # observations (the most recent) used to fit a variogram
 #: V_pc's own predictive std before its intervals are calibrated by observations: the std of a
@@ -303,6 +303,10 @@ class CorrectionSuite:
             kind = mk.LINEAR
             if m is Model.FULL:
                 kr = "kr_full"
+        # the whole map's interval: the far band's empirical RMSE, and for the 95 % half-width the
+        # same times the ratio of that band's calibrated 95 % and 68 % factors (the tail's shape)
+        rmse = float(self.board.rmse()[far, i])
+        ratio = math.sqrt(float(self.board.calibration95()[far, i] / self.board.calibration()[far, i]))
         mk.correct_map_layers(
             layers,
             self.paper.alpha,
@@ -311,8 +315,9 @@ class CorrectionSuite:
             coef,
             use,
             kr,
-            std=float(self.board.rmse()[far, i]),
+            std=rmse,
             code=float(int(m)),
+            hw95=rmse * ratio,
         )
 
     def correct_region(
@@ -324,10 +329,10 @@ class CorrectionSuite:
         dist: np.ndarray,
         keys: np.ndarray,
         speed: float,
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """The known cells ``(rr, cc)`` near the rover (centres ``xy``, distance ``dist`` [m]):
-        every model, the published mix, ``v_std`` and ``model``; returns (P (M, n), published,
-        v_std, model code) and keeps the predictions for the self-check."""
+        every model, the published mix, ``v_std``, ``v_hw95`` and ``model``; returns (P (M, n),
+        published, v_std, v_hw95, model code) and keeps the predictions for the self-check."""
         self._last_kr = {}
         F = self.features(layers, rr, cc, speed)
         P, S = self.predict(F, xy)
@@ -339,17 +344,19 @@ class CorrectionSuite:
             Wb[:, self.published_model(0)] = 1.0
         # ± v_std is calibrated as a 68 % interval and is not capped at 0.5 (the largest std of a
         # quantity in [0, 1]): where the errors are bimodal that half-width can exceed 0.5
-        pub, std, code = mk.blend_region(
+        pub, std, hw95, code = mk.blend_region(
             P,
             S,
             bands,
             Wb,
             self.board.calibration(),
+            self.board.calibration95(),
             self._codes,
             rr,
             cc,
             layers["v_corrected"],
             layers["v_std"],
+            layers["v_hw95"],
             layers["model"],
         )
         for m, name in ((Model.KRIGING, "kr_paper"), (Model.FULL, "kr_full")):
@@ -369,7 +376,7 @@ class CorrectionSuite:
         self._hd[slot, :n] = dist
         self._hP[slot, :, :n] = P
         self._hS[slot, :, :n] = S
-        return P, pub, std, code
+        return P, pub, std, hw95, code
 
 
 def _key(kx: np.ndarray, ky: np.ndarray) -> np.ndarray:
