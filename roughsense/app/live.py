@@ -121,15 +121,29 @@ def run_live(
     from roughsense.live.dds import require_cyclonedds
 
     require_cyclonedds()
-    from roughsense.live.node import LiveNode
-
     cfg = cfg or Config()
     stop = stop or threading.Event()
     if duration is not None and not duration > 0:
         from roughsense.errors import ArgumentError
 
         raise ArgumentError(f"--duration {duration}: expected a number of seconds > 0")
-    node = LiveNode(cfg, duration=duration, record=record, engine=engine, stop=stop)
+    spool = None
+    if outdir is not None:  # the logs stream to a hidden folder beside the outputs (flat memory)
+        from roughsense.io.atomic import make_staging
+        from roughsense.io.logspool import LogSpool
+
+        spool = LogSpool(make_staging(outdir), remove=True)
+    try:
+        return _run_node(cfg, outdir, record, duration, engine, stop, on_start, plots, spool)
+    finally:
+        if spool is not None:
+            spool.release()  # no-op once the tables were written into the run folder
+
+
+def _run_node(cfg, outdir, record, duration, engine, stop, on_start, plots, spool) -> LiveResult:
+    from roughsense.live.node import LiveNode
+
+    node = LiveNode(cfg, duration=duration, record=record, engine=engine, stop=stop, spool=spool)
     res = LiveResult(node.estimator, cfg, source=f"ROS 2 graph on DDS domain {node.domain_id}")
     error: Exception | None = None
     t0 = time.perf_counter()
@@ -159,6 +173,10 @@ def run_live(
     if outdir is not None:
         with held():  # a signal while writing: the outputs end complete, then it is raised
             res.write(outdir, plots=plots)
+            if spool is not None:  # read from the run folder from now on; the spool removed
+                spool.release(
+                    {"updates": res.written_path(rf.UPDATES), "predictions": res.written_path(rf.PREDICTIONS)}
+                )
     if error is not None:
         where = f"; the outputs of what was received are in {outdir} (flagged partial)" if outdir else ""
         err = RunError(f"live run stopped midway: {res.reason}{where}")

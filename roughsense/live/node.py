@@ -176,7 +176,11 @@ class LiveNode:
         record=None,
         engine: str | None = None,
         stop: threading.Event | None = None,
+        spool=None,
     ):
+        """``spool``: where the update and prediction logs stream to (a
+        :class:`~roughsense.io.logspool.LogSpool`; memory stays flat over a long session), None
+        keeps them in memory."""
         self.cfg = cfg
         self.stop = stop or threading.Event()
         self.warm_up_s = warm_up(cfg, engine)
@@ -191,7 +195,7 @@ class LiveNode:
         except BaseException:
             self.dp.close()
             raise
-        self.estimator = Estimator(cfg, engine)
+        self.estimator = Estimator(cfg, engine, spool=spool)
         self.estimator.observe_only = not self.source.has_cloud
         self.period_ns = int(1e9 / cfg.live.publish_rate)
         self._pending: list[_Pending] = []

@@ -215,6 +215,13 @@ def test_all_inputs_stamped_live_equals_run_exactly(loopback, bag, tmp_path):
     assert a.geometry == b.geometry
     for n in b.names:
         assert np.array_equal(a[n], b[n], equal_nan=True), n
+    # the logs streamed to a spool (flat memory over a long session), read back from the run
+    # folder: the same predictions as the replay's; no hidden spool or staging folder left
+    assert res.estimator.updates.spool is not None
+    p, q = res.predictions, ref.predictions
+    for col in ("kx", "ky", "v_corrected", "v_std", "v_hw95"):
+        np.testing.assert_array_equal(p[col].to_numpy(), q[col].to_numpy(), err_msg=col)
+    assert sorted(x.name for x in tmp_path.iterdir()) == ["live", "offline"]
 
 
 @pytest.mark.parametrize(
