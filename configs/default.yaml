@@ -122,6 +122,7 @@ correction:  # Which correction is published as V_corrected, and the parts of th
   min_scored: 20.0  # [observations] self-check: a band keeps V_pc alone until this many (discounted) observations scored predictions in it
   prior_pc: 0.9  # [-] self-check: weight of V_pc alone before any evidence (the other models share the rest); the published mix stays within log(1/prior_pc)/blend_rate observations' error of V_pc
   share: 0.0  # [-] self-check: fixed share of the exponential weights (each observation returns this fraction of the mix to the prior), so that V_pc is back within a few observations when the terrain changes under a model that led (0: plain exponential weights)
+  interval_rate: 0.05  # [-] intervals: step of the quantile levels of v_std / v_hw95 per scoring observation (adaptive conformal inference: up after a miss, down after a cover, so that the coverage stays nominal while the errors drift); 0: fixed 68.27 % / 95 % levels
   significance: 0.0  # [sigma] self-check: a model replaces V_pc alone only where its paired error difference to V_pc is below zero by this many standard errors (0: no test)
   margin: 0.0  # [-] self-check: a model replaces V_pc alone only if its error is lower by this fraction
   blend: true  # [-] self-check: exponential-weights blend of the models instead of the single best

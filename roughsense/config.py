@@ -574,6 +574,14 @@ class CorrectionConfig:
         "changes under a model that led (0: plain exponential weights)",
         lambda v: None if _is_num(v) and 0 <= v < 1 else "must be a number in [0, 1)",
     )
+    interval_rate: float = setting(
+        0.05,
+        "-",
+        "intervals: step of the quantile levels of v_std / v_hw95 per scoring observation "
+        "(adaptive conformal inference: up after a miss, down after a cover, so that the coverage "
+        "stays nominal while the errors drift); 0: fixed 68.27 % / 95 % levels",
+        lambda v: None if _is_num(v) and 0 <= v < 1 else "must be a number in [0, 1)",
+    )
     significance: float = setting(
         0.0,
         "sigma",

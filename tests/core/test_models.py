@@ -239,3 +239,29 @@ def test_vpc_interval_before_any_observation_is_the_uniform_std_then_its_own_err
         errs.extend(e)
     half_width = S[0][0] * math.sqrt(sc.calibration()[0, 0])
     assert half_width == pytest.approx(np.percentile(errs, 68.27), rel=1e-9)
+
+
+def test_adaptive_intervals_raise_the_level_after_misses_and_lower_it_after_covers():
+    """Adaptive conformal inference by hand: level += rate * (miss - (1 - nominal)) per
+    observation and band; the calibration then takes that percentile of |e| / sigma."""
+    sc = SelfCheck(2, [1.0], discount=0.98, min_scored=10, blend=True, rate=4.0, interval_rate=0.05)
+    b = np.zeros(4, np.int64)
+    sc.adapt_intervals(b, np.ones(4, bool), np.ones(4, bool))  # every interval missed
+    np.testing.assert_allclose(sc.level[0], [0.6827 + 0.05 * 0.6827, 0.95 + 0.05 * 0.95])
+    assert sc.level[1].tolist() == [0.6827, 0.95]  # band 1 saw nothing
+    sc.adapt_intervals(b, np.array([1, 0, 0, 0], bool), np.zeros(4, bool))  # 1 of 4 missed, none
+    np.testing.assert_allclose(
+        sc.level[0], [0.6827 + 0.05 * 0.6827 + 0.05 * (0.25 - 0.3173), 0.95 + 0.05 * 0.95 - 0.05 * 0.05]
+    )
+    for _ in range(200):  # misses all the time: capped below 1
+        sc.adapt_intervals(b, np.ones(4, bool), np.ones(4, bool))
+    assert sc.level[0].tolist() == [0.999, 0.999]
+    rng = np.random.default_rng(1)
+    for _ in range(5):
+        e = rng.exponential(0.2, (6, 2))
+        sc.score(np.zeros(6, np.int64), e, e**2)
+    z = np.sort(sc._zr[0, 0, :30])
+    assert math.sqrt(sc.calibration()[0, 0]) == pytest.approx(np.percentile(z, 99.9), rel=1e-12)
+    fixed = SelfCheck(2, [1.0], discount=0.98, min_scored=10, blend=True, rate=4.0, interval_rate=0.0)
+    fixed.adapt_intervals(b, np.ones(4, bool), np.ones(4, bool))
+    assert fixed.level[0].tolist() == [0.6827, 0.95]

@@ -52,6 +52,7 @@ class SelfCheck:
         significance: float = 0.0,
         prior_pc: float = 0.5,
         share: float = 0.0,
+        interval_rate: float = 0.0,
     ):
         self.edges = np.asarray(edges, float)
         self.nb = self.edges.size + 1
@@ -63,6 +64,11 @@ class SelfCheck:
         self.margin = float(margin)
         self.prior_pc = float(prior_pc)
         self.share = float(share)
+        # the quantile levels of the two intervals per band (68.27 %, 95 % at the start), moved by
+        # adaptive conformal inference (see adapt_intervals)
+        self.interval_rate = float(interval_rate)
+        self.nominal = np.array([_Q68, _Q95]) / 100.0
+        self.level = np.tile(self.nominal, (self.nb, 1))
         prior = np.full(self.M, (1.0 - self.prior_pc) / max(self.M - 1, 1))
         prior[0] = self.prior_pc if self.M > 1 else 1.0
         self.prior = prior
@@ -141,6 +147,21 @@ class SelfCheck:
                     L = np.log(w)
             self.L[b] = L
 
+    def adapt_intervals(self, bands: np.ndarray, miss68: np.ndarray, miss95: np.ndarray) -> None:
+        """Adaptive conformal inference (Gibbs and Candès, 2021), one step per observation and
+        band: the fraction of this observation's predictions whose published interval missed it
+        moves that band's quantile level, ``level += interval_rate * (miss - (1 - nominal))``
+        (up after misses, down after covers), so that the long-run coverage is the nominal one
+        even while the errors drift (terrain changes make the past errors too small a guide)."""
+        if self.interval_rate <= 0 or bands.size == 0:
+            return
+        self._cal = None
+        for b in np.unique(bands):
+            sel = bands == b
+            miss = np.array([np.mean(miss68[sel]), np.mean(miss95[sel])])
+            lv = self.level[b] + self.interval_rate * (miss - (1.0 - self.nominal))
+            self.level[b] = np.clip(lv, 0.01, 0.999)
+
     def mean_error(self) -> np.ndarray:
         """(bands, models) discounted mean absolute error; NaN where nothing was scored."""
         with np.errstate(invalid="ignore", divide="ignore"):
@@ -205,7 +226,7 @@ class SelfCheck:
         for b in range(self.nb):
             n = int(min(self._zn[b], _Z_KEEP))
             if n and self.N[b] >= _CAL_MIN_OBS:
-                q68, q95 = _percentiles(self._zr[b, :, :n], (_Q68, _Q95))
+                q68, q95 = _percentiles(self._zr[b, :, :n], tuple(100.0 * self.level[b]))
                 cal[b] = np.maximum(q68, 1e-3) ** 2
                 cal95[b] = np.maximum(q95, 1e-3) ** 2
         self._cal = (cal, cal95)

@@ -84,6 +84,7 @@ class CorrectionSuite:
             significance=cc.significance,
             prior_pc=cc.prior_pc,
             share=cc.share,
+            interval_rate=cc.interval_rate,
         )
         # the observations (cell centre, features at prediction time, V_imu) in buffers that grow
         # by doubling; _oxy / _of / _oy are views of the filled part
@@ -102,6 +103,8 @@ class CorrectionSuite:
         self._h0 = np.full((_HISTORY, 2), _NO_WINDOW, np.int64)
         self._hcol = np.full((_HISTORY, cap), -1, np.int32)
         self._hd = np.zeros((_HISTORY, cap), np.float32)
+        # the published value and its two half-widths (68 %, 95 %), for the intervals' adaptation
+        self._hpub = np.zeros((_HISTORY, 3, cap), np.float32)
         self._hP = np.zeros((_HISTORY, len(models), cap), np.float32)
         self._hS = np.ones((_HISTORY, len(models), cap), np.float32)
         self._hslot = 0
@@ -228,7 +231,11 @@ class CorrectionSuite:
         P = self._hP[r, :, c].astype(float)  # (k, M)
         e = np.abs(P - v_imu)
         z2 = (e / self._hS[r, :, c]) ** 2
-        self.board.score(self.board.band(self._hd[r, c]), e, z2)
+        bands = self.board.band(self._hd[r, c])
+        self.board.score(bands, e, z2)
+        pub = self._hpub[r, :, c].astype(float)  # (k, 3): published, v_std, v_hw95
+        e_pub = np.abs(pub[:, 0] - v_imu)
+        self.board.adapt_intervals(bands, e_pub > pub[:, 1], e_pub > pub[:, 2])
         return int(r.size)
 
     def observe(self, f: np.ndarray, xy: tuple[float, float], v_imu: float):
@@ -374,6 +381,9 @@ class CorrectionSuite:
         else:
             self._h0[slot] = _NO_WINDOW
         self._hd[slot, :n] = dist
+        self._hpub[slot, 0, :n] = pub
+        self._hpub[slot, 1, :n] = std
+        self._hpub[slot, 2, :n] = hw95
         self._hP[slot, :, :n] = P
         self._hS[slot, :, :n] = S
         return P, pub, std, hw95, code
