@@ -171,17 +171,7 @@ def _apply_verbosity(quiet: bool, verbose: int) -> None:
     warnings.formatwarning = _format_warning
 
 
-#: BLAS thread pools off unless the environment says otherwise (set before numpy is imported):
-#: the correction's dense solves are small (a few hundred rows at most) and OpenBLAS's pool makes
-#: them 10-70x slower in wall-clock time as soon as other work shares the cores (measured with a
-#: load of 10 on two cores: the region correction p50 84 ms with the pool, 1.2 ms without);
-#: the compiled kernels have their own threads (roughness.threads)
-BLAS_THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
-
-
 def main(argv: list[str] | None = None) -> int:
-    for var in BLAS_THREAD_VARIABLES:
-        os.environ.setdefault(var, "1")
     from roughsense.app.signals import SignalGuard
 
     # SIGINT / SIGTERM / SIGHUP raise RunInterrupted (exit 130 / 143 / 129, a message, no

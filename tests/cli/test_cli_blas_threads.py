@@ -1,5 +1,5 @@
-"""The command line runs BLAS single-threaded unless the environment says otherwise (set in
-``cli.main`` before anything imports numpy)."""
+"""The command line runs BLAS single-threaded unless the environment says otherwise (set when
+``roughsense.cli`` is imported, before anything imports numpy)."""
 
 import os
 import subprocess
