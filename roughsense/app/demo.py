@@ -289,6 +289,6 @@ def models_markdown(models: pd.DataFrame) -> str:
     out.append(
         "Improvement: of the mean absolute error over V_pc alone, pooled over every (update, shift) "
         "pair. Bands: Wilcoxon of e_pc vs the published error. cov: fraction of observations inside "
-        "V_corrected ± v_std (68 %) and ± 1.96 v_std (95 %).\n"
+        "V_corrected ± v_std (68 %) and ± v_hw95 (95 %).\n"
     )
     return "\n".join(out)
