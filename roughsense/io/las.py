@@ -202,6 +202,51 @@ def _check_laz(p: Path, header) -> None:
             f"{p}: damaged LAZ file: {n} points declared, but its {chunks} chunks of {chunk_size} points "
             f"hold at most {chunks * chunk_size}"
         )
+    _check_laz_layers(p, data, start, table)
+
+
+#: layers per LASzip item type of the layered (LAS 1.4 point formats 6-10) compressor; BYTE14
+#: (14) has one layer per extra byte
+_LAYERS = {10: 9, 11: 1, 12: 2, 13: 1}
+
+
+def _check_laz_layers(p: Path, vlr_data: bytes, start: int, table: int) -> None:
+    """The layer sizes at the start of each chunk of a layered LAZ (point formats 6-10) checked
+    against the chunk's size: lazrs allocates every layer at its stored size (up to 4 GB each, a
+    process abort when that fails) before it reads it."""
+    import struct
+
+    (n_items,) = struct.unpack_from("<H", vlr_data, 32)
+    items = [
+        struct.unpack_from("<HHH", vlr_data, 34 + 6 * i)
+        for i in range(n_items)
+        if 40 + 6 * i <= len(vlr_data)
+    ]
+    if not items or any(t not in _LAYERS and t != 14 for t, _, _ in items):
+        return  # the older, non-layered compressor: no sizes stored ahead of the data
+    first = sum(size for _, size, _ in items)  # the chunk's first point, stored raw
+    n_layers = sum(size if t == 14 else _LAYERS[t] for t, size, _ in items)
+    lazrs = __import__("lazrs")
+    with open(p, "rb") as fh:
+        fh.seek(start)
+        try:
+            entries = lazrs.read_chunk_table(fh, lazrs.LazVlr(vlr_data))
+        except BaseException as e:
+            if not _reader_error(e):
+                raise
+            raise InputFileError(f"{p}: damaged LAZ file: its chunk table: {error_text(e)}") from None
+        pos = start + 8
+        for k, (_, nbytes) in enumerate(entries):
+            fh.seek(pos + first + 4)
+            raw = fh.read(4 * n_layers)
+            if len(raw) == 4 * n_layers:
+                sizes = struct.unpack(f"<{n_layers}I", raw)
+                if sum(sizes) > max(nbytes, table - pos):
+                    raise InputFileError(
+                        f"{p}: damaged LAZ file: chunk {k} stores layers of {sum(sizes)} bytes in "
+                        f"{nbytes} bytes"
+                    )
+            pos += int(nbytes)
 
 
 def las_info(path: str | os.PathLike) -> LasInfo:

@@ -209,7 +209,10 @@ def test_laz_chunk_table_count_damaged_is_refused_not_a_process_abort(tmp_path):
             r"8589934792 points declared, but its 1 chunks of 50000 points",
         ),
         # the LASzip item size 30 -> 26 and the item count 1 -> 0: lazrs panics (a BaseException)
-        (lambda d, s: d.__setitem__(s - 4, 26), r"could not be read .*PanicException: mid > len"),
+        (
+            lambda d, s: d.__setitem__(s - 4, 26),
+            r"could not be read .*PanicException: mid > len|chunk 0 stores layers of 1681 bytes in",
+        ),
         (
             lambda d, s: d.__setitem__(s - 8, 0),
             r"could not be read .*PanicException: There should be at least one LazItem",
@@ -230,7 +233,7 @@ def test_map_of_a_laz_whose_decompressor_panics_prints_one_line(tmp_path, capfd)
     one-line error."""
     from roughsense.cli import main
 
-    p = _laz(tmp_path, lambda d, s: d.__setitem__(s - 4, 26))
+    p = _laz(tmp_path, lambda d, s: d.__setitem__(s - 8, 0))  # no LASzip item: lazrs panics
     code = main(["map", str(p), "-o", str(tmp_path / "out")])
     _, err = capfd.readouterr()
     assert code == 2
@@ -286,3 +289,16 @@ def test_ros2_metadata_with_a_text_message_count_is_a_bag_error(tmp_path):
     with pytest.raises(BagError, match=rf"^cannot read bag {p}: its topic list could not be made") as e:
         open_bag(p)
     assert "\n" not in str(e.value)
+
+
+def test_laz_layer_sizes_beyond_the_chunk_are_refused_before_lazrs_allocates_them(tmp_path):
+    """atheris (cloud_laz, out of memory): two layer sizes of a point-format-6 chunk set to 2**32 - 1
+    made lazrs allocate 8 GB (4.2 GB peak RSS for a 1.7 KB file; an abort where that fails)."""
+
+    def edit(data, start):
+        at = start + 8 + 30 + 4 + 4  # chunk 0: table offset, first point (30 bytes), count, layer 0
+        data[at : at + 8] = b"\xff" * 8
+
+    code, out = _read_las_in_a_subprocess(_laz(tmp_path, edit))
+    assert code == 2, (code, out)
+    assert "damaged.laz: damaged LAZ file: chunk 0 stores layers of" in out
