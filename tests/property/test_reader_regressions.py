@@ -286,7 +286,7 @@ def test_ros2_metadata_with_a_text_message_count_is_a_bag_error(tmp_path):
     text = meta.read_text()
     assert "message_count: 100" in text
     meta.write_text(re.sub(r"message_count: 100\b", "message_count: '1x0'", text))
-    with pytest.raises(BagError, match=rf"^cannot read bag {p}: its topic list could not be made") as e:
+    with pytest.raises(BagError, match=rf"^cannot read bag {p}( \(ros2-sqlite3\))?: .*TypeError") as e:
         open_bag(p)
     assert "\n" not in str(e.value)
 

@@ -89,7 +89,13 @@ def open_reader(path: Path, fmt: str):
     reader = AnyReader([path], default_typestore=typestore(1 if fmt == "ros1" else 2))
     try:
         reader.open()
+        # what rosbags computes lazily from metadata.yaml (sums of its counts, the time span):
+        # computed here, so that a damaged value is this one-line error, not a later traceback
+        for name in ("topics", "message_count", "start_time", "end_time", "duration"):
+            getattr(reader, name, None)
     except Exception as e:  # rosbags raises many kinds on damaged files (ReaderError, sqlite3, struct, ...)
+        with contextlib.suppress(Exception):
+            reader.close()
         raise BagError(f"cannot read bag {path} ({fmt}): {error_text(e)}") from None
     return _guarded(reader)
 
