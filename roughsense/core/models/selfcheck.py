@@ -116,15 +116,17 @@ class SelfCheck:
         z2 = np.where(np.isfinite(z2), z2, 1.0)
         B = (np.asarray(bands)[:, None] == np.arange(self.nb)[None, :]).astype(float)  # (n, bands) one-hot
         d = err - err[:, :1]
-        self.S += B.T @ err
+        Se = B.T @ err
+        self.S += Se
         self.Q += B.T @ (err * err)
         self.Z += B.T @ z2
         self.W += B.sum(axis=0)
         self.D += B.T @ d
         self.D2 += B.T @ (d * d)
-        seen = B.any(axis=0)
+        cnt = B.sum(axis=0)
+        seen = cnt > 0
         self.N += seen
-        self._hedge(B, err, seen)
+        self._hedge(Se, cnt, seen)
         z = np.sqrt(z2)
         for b in np.unique(bands):
             zb = z[bands == b][-_Z_KEEP:]
@@ -133,19 +135,17 @@ class SelfCheck:
             self._zn[b] += zb.shape[0]
         self.n_scored += int(bands.size)
 
-    def _hedge(self, B: np.ndarray, err: np.ndarray, seen: np.ndarray) -> None:
-        """One observation's evidence (its mean error per band and model) into the log-weights."""
-        nb = B.sum(axis=0)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            e = (B.T @ err) / nb[:, None]  # (bands, M) this observation's mean errors
-        for b in np.nonzero(seen)[0]:
-            L = self._logp + self.discount * (self.L[b] - self._logp) - self.rate * (e[b] - e[b, 0])
-            if self.share > 0:
-                w = np.exp(L - L.max())
-                w = (1.0 - self.share) * w / w.sum() + self.share * self.prior
-                with np.errstate(divide="ignore"):
-                    L = np.log(w)
-            self.L[b] = L
+    def _hedge(self, Se: np.ndarray, cnt: np.ndarray, seen: np.ndarray) -> None:
+        """One observation's evidence (its mean error per band and model: ``Se`` the sums over
+        its ``cnt`` predictions per band) into the log-weights of the bands it scored."""
+        e = Se[seen] / cnt[seen, None]  # (scored bands, M) this observation's mean errors
+        L = self._logp + self.discount * (self.L[seen] - self._logp) - self.rate * (e - e[:, :1])
+        if self.share > 0:
+            w = np.exp(L - L.max(axis=1, keepdims=True))
+            w = (1.0 - self.share) * w / w.sum(axis=1, keepdims=True) + self.share * self.prior
+            with np.errstate(divide="ignore"):
+                L = np.log(w)
+        self.L[seen] = L
 
     def adapt_intervals(self, bands: np.ndarray, miss68: np.ndarray, miss95: np.ndarray) -> None:
         """Adaptive conformal inference (Gibbs and Candès, 2021), one step per observation and
@@ -156,11 +156,17 @@ class SelfCheck:
         if self.interval_rate <= 0 or bands.size == 0:
             return
         self._cal = None
-        for b in np.unique(bands):
-            sel = bands == b
-            miss = np.array([np.mean(miss68[sel]), np.mean(miss95[sel])])
-            lv = self.level[b] + self.interval_rate * (miss - (1.0 - self.nominal))
-            self.level[b] = np.clip(lv, 0.01, 0.999)
+        cnt = np.bincount(bands, minlength=self.nb)
+        seen = cnt > 0
+        miss = (
+            np.c_[
+                np.bincount(bands, weights=miss68, minlength=self.nb),
+                np.bincount(bands, weights=miss95, minlength=self.nb),
+            ][seen]
+            / cnt[seen, None]
+        )
+        lv = self.level[seen] + self.interval_rate * (miss - (1.0 - self.nominal))
+        self.level[seen] = np.clip(lv, 0.01, 0.999)
 
     def mean_error(self) -> np.ndarray:
         """(bands, models) discounted mean absolute error; NaN where nothing was scored."""
