@@ -7,7 +7,9 @@ the estimator's order (``Estimator._update`` / ``_region``):
 1. ``score``          — the self-check scores the kept predictions of the cell just left;
 2. ``observe``        — the cell's features are read from the map, every model learns;
 3. (``prediction``    — ``LocalPredictor.predict`` at the new pose, when a predictor is given;)
-4. ``correct_map``    — the whole global map: far-band model, ``v_paper``, ``v_std``, ``model``;
+4. ``correct_map``    — the whole global map: far-band model, ``v_paper``, ``v_std``, ``v_hw95``,
+   ``model``; the estimator runs it when the map is read (``Estimator.costmap``: a publish, the
+   end of a run), not at every update, so it is timed here but not counted in ``correction``;
 5. ``correct_region`` — the cells within ``estimator.log_radius`` of the rover: every model
    (kriging included), the self-checked blend, ``v_std`` (the index preparation of
    ``Estimator._region`` is timed with it, as in the estimator's correction block).
@@ -60,6 +62,8 @@ VARIANTS = (
     ),
 )
 BLOCKS = ("score", "observe", "correct_map", "correct_region")
+#: what the estimator does at every update (correct_map runs per read of the map)
+PER_UPDATE = ("score", "observe", "correct_region")
 FORCED = ("pc", "paper", "footprint", "regression", "kriging", "full")
 
 
@@ -112,7 +116,7 @@ def drive(
     """One drive along ``poses`` (one cell apart) over the map ``layers`` (its first cell
     ``index0``); returns (times, suite, observations): ``times[block]`` (wall, CPU) arrays [ms]
     of the updates after ``warm`` (blocks: BLOCKS, ``prediction`` with a predictor, ``correction``
-    = their sum, ``total`` = prediction + correction), the suite, and the observations fed
+    = the sum of PER_UPDATE, ``total`` = prediction + correction), the suite, and the observations fed
     (features, xy, v_imu) for :func:`replay`. ``profiler`` is enabled around score and
     correct_region only."""
     from roughsense.core.models.suite import CorrectionSuite
@@ -182,7 +186,7 @@ def drive(
                 wall[b].append(tw[b])
                 cpu[b].append(tc[b])
     times = {b: (np.array(wall[b]) * 1e3, np.array(cpu[b]) * 1e3) for b in names}
-    corr = [sum(times[b][k] for b in BLOCKS) for k in (0, 1)]
+    corr = [sum(times[b][k] for b in PER_UPDATE) for k in (0, 1)]
     times["correction"] = (corr[0], corr[1])
     if predictor is not None:
         times["total"] = (corr[0] + times["prediction"][0], corr[1] + times["prediction"][1])

@@ -388,6 +388,15 @@ class CorrectionSuite:
         self._hS[slot, :, :n] = S
         return P, pub, std, hw95, code
 
+    @staticmethod
+    def reapply_region(layers: dict, rr, cc, pub, std, hw95, code) -> None:
+        """Write a region's published values back over a whole-map pass (what
+        :meth:`correct_region` wrote, float32 like the layers)."""
+        layers["v_corrected"][rr, cc] = pub
+        layers["v_std"][rr, cc] = std
+        layers["v_hw95"][rr, cc] = hw95
+        layers["model"][rr, cc] = code
+
 
 def _key(kx: np.ndarray, ky: np.ndarray) -> np.ndarray:
     return (np.asarray(kx, np.int64) << 32) + (np.asarray(ky, np.int64) & 0xFFFFFFFF)
