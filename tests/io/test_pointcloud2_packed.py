@@ -88,3 +88,24 @@ def test_decode_equals_structured_dtype(name, big, height, row_pad, nan_every):
     assert got.n_total == 600 and got.n_dropped == 600 - len(want)
     if nan_every:
         assert got.n_dropped > 100
+
+
+@pytest.mark.parametrize("layout", ["float32 packed (every driver)", "offset and padding"])
+def test_a_signalling_nan_decodes_to_nan_without_a_warning(layout):
+    """float32 0x7fa00000 is a signalling NaN: the cast to float64 gives NaN, no RuntimeWarning
+    reaches the user, and the point is dropped and counted like any non-finite one."""
+    import warnings
+
+    fields, step = CASES[layout]
+    msg, xyz = _cloud(fields, step, n=50)
+    off = {f[0]: f[1] for f in fields}["x"]
+    data = np.array(msg.data, copy=True)
+    data[step * 7 + off : step * 7 + off + 4] = np.frombuffer(
+        np.array([0x7FA00000], "<u4").tobytes(), np.uint8
+    )
+    msg.data = data
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        out = decode_pointcloud2(msg)
+    assert out.n_dropped == 1 and out.xyz.shape == (49, 3)
+    np.testing.assert_array_equal(out.xyz, np.delete(xyz, 7, axis=0))

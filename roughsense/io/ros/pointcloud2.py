@@ -144,7 +144,8 @@ def decode_pointcloud2(
         shape: tuple[int, ...] = (height, width) + ((count,) if count > 1 else ())
         strides: tuple[int, ...] = (row_step, step) + ((dtype.itemsize,) if count > 1 else ())
         view = np.ndarray(shape=shape, dtype=dtype, buffer=base, offset=off, strides=strides)
-        return view.reshape((n,) + shape[2:]).astype(np.float64)
+        with np.errstate(invalid="ignore"):  # a signalling NaN becomes NaN without a warning
+            return view.reshape((n,) + shape[2:]).astype(np.float64)
 
     xyz = _xyz_packed(base, by_name, order, height, width, step, row_step)
     cols = {name: column(name) for name in wanted if xyz is None or name not in ("x", "y", "z")}
@@ -183,7 +184,8 @@ def _xyz_packed(base, by_name, order, height, width, step, row_step) -> np.ndarr
     view = np.ndarray(
         shape=(height, width, 3), dtype=dtype, buffer=base, offset=off, strides=(row_step, step, size)
     )
-    return view.astype(np.float64).reshape(height * width, 3)
+    with np.errstate(invalid="ignore"):  # a signalling NaN becomes NaN without a warning
+        return view.astype(np.float64).reshape(height * width, 3)
 
 
 def _frame(msg) -> str:
