@@ -33,5 +33,6 @@ def test_kernel_load_skips_scipy_linalg_and_blas_still_works():
     # floor(x / 0.25): x 0.1..1.3 -> 0..5, y -0.7..0.4 -> -3..1
     assert lines[0] == "(0, -3, 5, 1)"
     assert lines[1] == "False"  # a cached kernel loaded without scipy.linalg
-    assert lines[2] == "True numba.np.linalg True"  # SciPy is installed: BLAS available, numba's own probe back
+    # SciPy is installed: BLAS available, numba's own probe back
+    assert lines[2] == "True numba.np.linalg True"
     assert lines[3] == "True True"  # np.dot compiled through SciPy's BLAS, imported when needed
