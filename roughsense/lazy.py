@@ -24,8 +24,9 @@ def import_module(name: str):
     try:
         return importlib.import_module(name)
     except ImportError as e:
-        if isinstance(e.__cause__ or e.__context__, KeyboardInterrupt):
-            raise (e.__cause__ or e.__context__) from None
+        cause = e.__cause__ or e.__context__
+        if isinstance(cause, KeyboardInterrupt):
+            raise cause from None
         raise
 
 

@@ -30,7 +30,7 @@ class UpdateLog:
         self.frames = frames
         self.blocks = tuple(blocks)
         self.spool = spool
-        self.chunk = max(1, int(chunk or getattr(spool, "chunk", 256)))
+        self.chunk = max(1, int(chunk or getattr(spool, "chunk", None) or 256))
         self._mem: list = []
         self._n_out = 0  #: records handed to the spool
         self._has_left = array("b")

@@ -71,8 +71,8 @@ def write_error(e: OSError, output: str | os.PathLike | None = None) -> str | No
         else "choose another output folder with -o"
     )
     if e.filename:  # a file of a staged folder: named as the folder it is for
-        name = unstaged(e.filename)
-        return f"cannot write {name}: {what}; the files already in {name.parent} are unchanged ({hint})"
+        target = Path(unstaged(e.filename))
+        return f"cannot write {target}: {what}; the files already in {target.parent} are unchanged ({hint})"
     where = f" in {output}" if output is not None else ""
     return f"cannot write{where}: {what}; the files already there are unchanged ({hint})"
 

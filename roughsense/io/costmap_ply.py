@@ -131,7 +131,7 @@ def ply_bytes(mesh: CellMesh) -> list[bytes | memoryview]:
     f = np.empty(nf, FACE_DTYPE)
     f["n"] = 3
     f["v"] = mesh.triangles
-    return [header.encode("ascii"), memoryview(v).cast("B"), memoryview(f).cast("B")]
+    return [header.encode("ascii"), v.view(np.uint8).data, f.view(np.uint8).data]
 
 
 def write_costmap_ply(costmap, path, layer: str = "v_pc", **kw) -> Path:

@@ -336,8 +336,8 @@ class Replay:
             return rec
         n = int(far.sum())
         if not self.report.far_points:
-            x, y = (float(v) for v in xy[np.argmax(far)])
-            self.report.far_example = f"first: ({x:.6g}, {y:.6g}) in the cloud at {rec.t:.3f} s, median ({med[0]:.1f}, {med[1]:.1f})"
+            fx, fy = (float(v) for v in xy[np.argmax(far)])
+            self.report.far_example = f"first: ({fx:.6g}, {fy:.6g}) in the cloud at {rec.t:.3f} s, median ({med[0]:.1f}, {med[1]:.1f})"
         self.report.far_points += n
         return CloudMap(rec.t, rec.points[~far], rec.frame, rec.meta)
 
