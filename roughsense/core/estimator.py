@@ -146,6 +146,12 @@ class Estimator:
         # rover is corrected at every update, and re-applied over the whole-map pass)
         self._stale = False
         self._last_region: tuple | None = None
+        # seconds numba spent compiling inside each timed block (0 once the kernels are cached:
+        # `roughsense warmup`), so that a timing table says when compile time is in it
+        from roughsense.core.kernels.compile import compile_log
+
+        self._compile_log = compile_log()
+        self.compile_s = dict.fromkeys(BLOCKS, 0.0)
         self.updates = UpdateLog(self._frames, BLOCKS, spool)
         self.trajectory = Track()
         self.problems: list[str] = []
@@ -256,7 +262,9 @@ class Estimator:
         left = None if first else self._cell
         cm = self._costmap
         self.ingest_map()
+        clog, comp = self._compile_log, self.compile_s
         # 1. observation of the cell just left
+        snap = clog.snapshot()
         t0 = time.perf_counter()
         obs = None
         if left is not None and self._buf_v:
@@ -264,6 +272,7 @@ class Estimator:
             s = np.concatenate(self._buf_s)
             obs = observe_cell(v, s, cfg.imu, cfg.estimator.min_samples, cfg.estimator.min_speed)
         tm["observation"] = (time.perf_counter() - t0) * 1e6
+        comp["observation"] += clog.since(snap)[0]
         v_pc_left = v_corr_prior = float("nan")
         if left is not None:
             v_pc_left = cm.value_at("v_pc", (left[0] + 0.5) * res, (left[1] + 0.5) * res)
@@ -272,6 +281,7 @@ class Estimator:
                 v_corr_prior = cm.value_at("v_corrected", (left[0] + 0.5) * res, (left[1] + 0.5) * res)
         # 2. correction: the self-check scores the earlier predictions of the cell left, then
         #    every model learns from its observation (features as predicted before it)
+        snap = clog.snapshot()
         t0 = time.perf_counter()
         reason = "none"
         if obs is not None:
@@ -280,11 +290,15 @@ class Estimator:
             step = self.suite.observe(f, ((left[0] + 0.5) * res, (left[1] + 0.5) * res), obs.value)
             reason = step.reason
         tm["correction"] = (time.perf_counter() - t0) * 1e6
+        comp["correction"] += clog.since(snap)[0]
         # 3. prediction around the new pose
+        snap = clog.snapshot()
         t0 = time.perf_counter()
         local = self.predictor.predict(pose.x, pose.y, pose.z)
         tm["prediction"] = (time.perf_counter() - t0) * 1e6
+        comp["prediction"] += clog.since(snap)[0]
         # 4. map update: merge the window (and its footprint values), record the observation
+        snap = clog.snapshot()
         t0 = time.perf_counter()
         if local is not None:
             lay = local.layers()
@@ -313,12 +327,15 @@ class Estimator:
             )
         self._costmap = cm
         tm["map_update"] = (time.perf_counter() - t0) * 1e6
+        comp["map_update"] += clog.since(snap)[0]
         # the correction of the region near the rover (timed with the correction block); the
         # whole map follows when it is read (costmap)
+        snap = clog.snapshot()
         t0 = time.perf_counter()
         self._stale = True
         region = self._region(kx, ky)
         tm["correction"] += (time.perf_counter() - t0) * 1e6
+        comp["correction"] += clog.since(snap)[0]
         rec = self._record(pose, kx, ky, left, v_pc_left, v_corr_prior, obs, reason, tm, region)
         self._cell = (kx, ky)
         self._buf_v, self._buf_s = [], []
@@ -486,7 +503,9 @@ class Estimator:
         return pd.DataFrame(self.trajectory.array(), columns=["t", "x", "y", "z"])
 
     def timing_table(self):
-        """Per-block time per update [us]: mean, std, median, p95 (like the paper's Table I)."""
+        """Per-block time per update [us]: mean, std, median, p95 (like the paper's Table I), and
+        ``compile_s``: the seconds numba spent compiling inside that block over the run (0 when the
+        kernels came from the cache; otherwise the block's times include it)."""
         import pandas as pd
 
         rows = []
@@ -503,6 +522,7 @@ class Estimator:
                     "std_us": float(v.std()) if v.size else np.nan,
                     "median_us": float(np.median(v)) if v.size else np.nan,
                     "p95_us": float(np.percentile(v, 95)) if v.size else np.nan,
+                    "compile_s": float(self.compile_s[b]),
                 }
             )
         tot = sum(r["mean_us"] for r in rows if np.isfinite(r["mean_us"]))
@@ -514,6 +534,7 @@ class Estimator:
                 "std_us": np.nan,
                 "median_us": np.nan,
                 "p95_us": np.nan,
+                "compile_s": float(sum(self.compile_s.values())),
             }
         )
         return pd.DataFrame(rows)

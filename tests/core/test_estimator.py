@@ -174,3 +174,34 @@ def test_selfcheck_publishes_vpc_until_enough_observations():
     early = first[first["n_obs"] < cfg.correction.min_scored]
     assert len(early) > 100
     np.testing.assert_allclose(early["v_corrected"], early["v_pc"], rtol=1e-6, atol=1e-6)
+
+
+def test_timing_table_says_where_compile_time_fell():
+    """Kernels loaded from the cache: no compile time in any block. A kernel compiled inside the
+    prediction block (a fresh numba function, no cache) is counted there, and only there, and its
+    seconds are within that block's measured time."""
+    from numba import njit
+
+    est = Estimator(Config())
+    est.feed_all(make_run(seed=0))
+    tt = est.timing_table().set_index("block")
+    assert (tt["compile_s"] == 0).all()
+
+    est2 = Estimator(Config())
+    real = est2.predictor.predict
+    state = {"done": False}
+
+    def predict_compiling(*a, **k):
+        if not state["done"]:
+            state["done"] = True
+            njit(lambda x: x * 2.0 + 1.0)(3.0)  # compiles now, inside the timed block
+        return real(*a, **k)
+
+    est2.predictor.predict = predict_compiling
+    est2.feed_all(make_run(seed=0))
+    tt2 = est2.timing_table().set_index("block")
+    assert tt2.loc["prediction", "compile_s"] > 0
+    assert tt2.drop(index=["prediction", "total"])["compile_s"].eq(0).all()
+    assert tt2.loc["total", "compile_s"] == tt2.loc["prediction", "compile_s"]
+    slowest_us = max(u.timing_us["prediction"] for u in est2.updates)
+    assert tt2.loc["prediction", "compile_s"] * 1e6 <= slowest_us
