@@ -48,8 +48,19 @@ def dense_fits(geometry: GridGeometry, n_points: int, per_point: int = MAX_CELLS
 
 def implausible(pts: np.ndarray) -> np.ndarray:
     """Mask of the points with a coordinate beyond :data:`MAX_COORD_M` (or not finite)."""
+    if all_plausible(pts):  # the usual case, from two reductions instead of a full-size temporary
+        return np.zeros(pts.shape[0], bool)
     with np.errstate(invalid="ignore"):
         return ~(np.abs(pts) <= MAX_COORD_M).all(axis=1)
+
+
+def all_plausible(pts: np.ndarray) -> bool:
+    """No coordinate beyond :data:`MAX_COORD_M` and none non-finite (NaN propagates through
+    min / max, so a NaN anywhere answers False)."""
+    if pts.size == 0:
+        return True
+    lo, hi = float(pts.min()), float(pts.max())
+    return -MAX_COORD_M <= lo and hi <= MAX_COORD_M
 
 
 def check_dense_extent(geometry: GridGeometry, pts: np.ndarray) -> None:

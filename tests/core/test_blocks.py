@@ -122,3 +122,27 @@ def test_cell_cloud_refuses_a_non_earth_coordinate(x, res):
     with pytest.raises(PointCloudError, match=r"1 of \d+ points have an x or y beyond ±1e\+08 m") as e:
         CellCloud(pts, res)
     assert "\n" not in str(e.value)
+
+
+@pytest.mark.parametrize(
+    ("value", "bad"),
+    [
+        (0.0, False),
+        (1e8, False),
+        (-1e8, False),
+        (1.0000001e8, True),
+        (-2e8, True),
+        (np.nan, True),
+        (np.inf, True),
+    ],
+)
+def test_implausible_mask_equals_the_elementwise_rule(value, bad):
+    """The shortcut (min / max) and the element-wise mask agree: one coordinate set to ``value``."""
+    from roughsense.core.cells import MAX_COORD_M, all_plausible, implausible
+
+    pts = np.random.default_rng(0).uniform(-50, 50, (1000, 3))
+    pts[317, 1] = value
+    ref = ~(np.abs(pts) <= MAX_COORD_M).all(axis=1)
+    np.testing.assert_array_equal(implausible(pts), ref)
+    assert all_plausible(pts) is (not bad)
+    assert implausible(pts).sum() == int(bad) and (not bad or implausible(pts)[317])
