@@ -51,6 +51,10 @@ def fraction(v):
     return None if _is_num(v) and 0 <= v <= 1 else "must be a number in [0, 1]"
 
 
+def fraction_below_one(v):
+    return None if _is_num(v) and 0 <= v < 1 else "must be a number in [0, 1)"
+
+
 def int_at_least(n):
     def check(v):
         return (
@@ -572,7 +576,7 @@ class CorrectionConfig:
         "self-check: fixed share of the exponential weights (each observation returns this fraction of "
         "the mix to the prior), so that V_pc is back within a few observations when the terrain "
         "changes under a model that led (0: plain exponential weights)",
-        lambda v: None if _is_num(v) and 0 <= v < 1 else "must be a number in [0, 1)",
+        fraction_below_one,
     )
     interval_rate: float = setting(
         0.05,
@@ -580,7 +584,7 @@ class CorrectionConfig:
         "intervals: step of the quantile levels of v_std / v_hw95 per scoring observation "
         "(adaptive conformal inference: up after a miss, down after a cover, so that the coverage "
         "stays nominal while the errors drift); 0: fixed 68.27 % / 95 % levels",
-        lambda v: None if _is_num(v) and 0 <= v < 1 else "must be a number in [0, 1)",
+        fraction_below_one,
     )
     significance: float = setting(
         0.0,
