@@ -89,7 +89,9 @@ def _same_files(a: Path, b: Path) -> None:
                 assert sa == sb
             else:
                 da, db = pd.read_csv(fa), pd.read_csv(fb)
-                keep = [c for c in da.columns if not c.endswith("_us") and c not in ("mean_us", "std_us")]
+                # compile_s: numba compiling inside a block depends on what the process (a batch
+                # worker, a fresh clone's cache) had compiled before, not on the run
+                keep = [c for c in da.columns if not c.endswith("_us") and c != "compile_s"]
                 pd.testing.assert_frame_equal(da[keep], db[keep])
         else:
             assert fa.read_bytes() == fb.read_bytes(), name
