@@ -47,3 +47,17 @@ def test_warmup_runs(capsys):
     assert main(["warmup", "--part", "map"]) == 0
     out = capsys.readouterr().out
     assert out.startswith("warmup: ")
+
+
+def test_warmup_of_the_run_covers_the_observation_kernel():
+    """In a fresh interpreter, ``warm(("run",))`` gives the estimator's kernels their signatures
+    (loaded from the cache or compiled), the cell observation's included: a real run's first
+    update then compiles nothing (its timing table's compile_s stays 0)."""
+    code = (
+        "from roughsense.cli.warmup_cmd import warm\n"
+        "warm(('run',))\n"
+        "from roughsense.core import vibration as vb\n"
+        "print(len(vb._moving_sum.signatures))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip().splitlines()[-1] == "1"
