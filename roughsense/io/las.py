@@ -324,15 +324,17 @@ def read_las_range(path: str | os.PathLike, start: int, stop: int) -> np.ndarray
         except BaseException as e:  # lazrs / numpy errors (and lazrs panics) on damaged or cut data
             if not _reader_error(e):
                 raise
-            raise InputFileError(
-                f"{p}: points {start}..{stop} could not be read (a damaged or truncated file?): "
-                f"{error_text(e)}"
-            ) from None
+            raise _damaged(p, f"points {start}..{stop}", e) from None
     if out.shape[0] != stop - start:
         raise InputFileError(
             f"{p}: truncated: the header declares {n} points, only {start + out.shape[0]} could be read"
         )
     return out
+
+
+def _damaged(p: Path, what: str, e: BaseException) -> InputFileError:
+    """The one-line error of a reader failure (lazrs / numpy, lazrs panics) on damaged or cut data."""
+    return InputFileError(f"{p}: {what} could not be read (a damaged or truncated file?): {error_text(e)}")
 
 
 def iter_las_chunks(path: str | os.PathLike, chunk_points: int = 1_000_000) -> Iterator[np.ndarray]:
@@ -357,10 +359,7 @@ def iter_las_chunks(path: str | os.PathLike, chunk_points: int = 1_000_000) -> I
         except BaseException as e:  # lazrs / numpy errors (and lazrs panics) on damaged or cut data
             if not _reader_error(e):
                 raise
-            raise InputFileError(
-                f"{p}: points from {done} on could not be read (a damaged or truncated file?): "
-                f"{error_text(e)}"
-            ) from None
+            raise _damaged(p, f"points from {done} on", e) from None
     if done != n:
         raise InputFileError(f"{p}: truncated: the header declares {n} points, only {done} could be read")
 
