@@ -899,6 +899,20 @@ class _ConfigLoader(yaml.SafeLoader):
         finally:
             self._depth -= 1
 
+    def construct_mapping(self, node, deep=False):
+        # a key given twice: PyYAML keeps the last one silently (YAML forbids duplicates)
+        if isinstance(node, yaml.MappingNode):
+            seen: dict = {}
+            for key_node, _ in node.value:
+                if isinstance(key_node, yaml.ScalarNode):
+                    if key_node.value in seen:
+                        raise ConfigError(
+                            f"key {key_node.value[:40]!r} given twice (lines {seen[key_node.value]} and "
+                            f"{key_node.start_mark.line + 1})"
+                        )
+                    seen[key_node.value] = key_node.start_mark.line + 1
+        return super().construct_mapping(node, deep)
+
 
 _ConfigLoader.add_implicit_resolver(
     "tag:yaml.org,2002:float",
@@ -941,7 +955,7 @@ def load_config(path: str | os.PathLike | None = None, overrides: dict | None = 
         p = Path(path)
         src = str(p)
         if not p.is_file():
-            raise ConfigError(f"config file {p} does not exist")
+            raise ConfigError(f"config file {p} {'is a folder' if p.is_dir() else 'does not exist'}")
         data = read_yaml(p)
         if not isinstance(data, dict):
             raise ConfigError(f"config file {p}: expected a mapping of sections, got {type(data).__name__}")
