@@ -98,6 +98,10 @@ class RunResult:
 
     @property
     def cells(self):
+        if self.estimator.sparse:  # block-sparse (a drive too large for one grid)
+            from roughsense.app.sparse_run import cells_table
+
+            return cells_table(self.costmap, self.imu_only)
         if not self.costmap.geometry.size:
             return None
         return self.costmap.to_dataframe(known_only="v_imu" if self.imu_only else "v_pc")
@@ -105,8 +109,13 @@ class RunResult:
     def summary(self) -> dict:
         est = self.estimator
         cm = est.costmap
-        obs = int(np.nansum(cm["observed"])) if cm.geometry.size else 0
-        known = int(np.isfinite(cm["v_pc"]).sum()) if cm.geometry.size else 0
+        if est.sparse:
+            from roughsense.app.sparse_run import known_counts
+
+            known, obs = known_counts(cm)
+        else:
+            obs = int(np.nansum(cm["observed"])) if cm.geometry.size else 0
+            known = int(np.isfinite(cm["v_pc"]).sum()) if cm.geometry.size else 0
         tim = self.timing
         return to_jsonable(
             {
@@ -163,8 +172,12 @@ class RunResult:
         w.append(self._log_csv("predictions", out / rf.PREDICTIONS))
         w.append(_csv(self.trajectory, out / rf.TRAJECTORY))
         w.append(_csv(self.timing, out / rf.TIMING))
-        cm = self.costmap.cropped_to_known()  # the known area + 1 m, not the map's growth padding
-        if cm.geometry.size:
+        if self.estimator.sparse:  # block-sparse: the tiles folder the map command writes
+            from roughsense.app.sparse_run import write_sparse_map
+
+            meta = {"source": self.source, "partial": self.partial, "alpha": self.estimator.rls.alpha}
+            w.extend(write_sparse_map(self, out, plots, {**meta, "beta": self.estimator.rls.beta}))
+        elif (cm := self.costmap.cropped_to_known()).geometry.size:  # the known area + 1 m
             cm.meta.update(
                 {
                     "source": self.source,
@@ -321,7 +334,9 @@ def run_records(
     res.seconds = time.perf_counter() - t0
     res.problems = list(est.problems)
     if est.observe_only:
-        _heights_from_path(est.costmap, est.trajectory)
+        cm = est.costmap
+        for part in cm.blocks.values() if est.sparse else (cm,):
+            _heights_from_path(part, est.trajectory)
     return res
 
 
