@@ -29,8 +29,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from roughsense.config import Config
+from roughsense.core.blocks import BlockCostMap
 from roughsense.core.costmap import CostMap
-from roughsense.core.grid import GridGeometry, cell_keys
+from roughsense.core.grid import GridGeometry, cell_keys, window_cells
+from roughsense.core.mapstore import BlockStore, block_edge_for
 from roughsense.core.models import Model
 from roughsense.core.models.footprint import footprint_layers, footprint_offsets, heading_of
 from roughsense.core.models.suite import SUITE_LAYERS, CorrectionSuite, cell_keys64
@@ -57,6 +59,10 @@ GLOBAL_LAYERS = (
     *SUITE_LAYERS,
 )
 BLOCKS = ("prediction", "observation", "correction", "map_update")
+#: the global cost map stays one dense grid while its rectangle has at most this many cells
+#: (~88 bytes a cell over its layers: 88 MB); beyond, it is block-sparse (:mod:`.mapstore`):
+#: memory follows the cells the rover's windows covered, not the rectangle of the drive
+MAX_DENSE_MAP_CELLS = 1_000_000
 
 
 @dataclass
@@ -146,6 +152,13 @@ class Estimator:
         # rover is corrected at every update, and re-applied over the whole-map pass)
         self._stale = False
         self._last_region: tuple | None = None
+        #: block-sparse global map (None: dense): the blocks, ``_costmap`` its working tile
+        self._store: BlockStore | None = None
+        h = window_cells(g.window, g.resolution)
+        c = self.cfg.correction
+        fp = int(math.ceil(math.hypot(c.wheelbase / 2 + g.resolution, c.track / 2) / g.resolution)) + 1
+        #: cells around the rover an update reads or writes (window + footprint, logged region)
+        self._reach = max(h + 1 + fp, self.cfg.estimator.log_radius) + 1
         # seconds numba spent compiling inside each timed block (0 once the kernels are cached:
         # `roughsense warmup`), so that a timing table says when compile time is in it
         from roughsense.core.kernels.compile import compile_log
@@ -260,7 +273,7 @@ class Estimator:
         tm: dict[str, float] = {}
         kx, ky = (int(a[0]) for a in cell_keys(np.array([pose.x]), np.array([pose.y]), res))
         left = None if first else self._cell
-        cm = self._costmap
+        cm = self._costmap = self._working(kx, ky)
         self.ingest_map()
         clog, comp = self._compile_log, self.compile_s
         # 1. observation of the cell just left
@@ -275,10 +288,11 @@ class Estimator:
         comp["observation"] += clog.since(snap)[0]
         v_pc_left = v_corr_prior = float("nan")
         if left is not None:
-            v_pc_left = cm.value_at("v_pc", (left[0] + 0.5) * res, (left[1] + 0.5) * res)
+            lm = self._cell_map(left)
+            v_pc_left = lm.value_at("v_pc", (left[0] + 0.5) * res, (left[1] + 0.5) * res)
             # the cell left was in the last corrected region (unknown cells have no correction)
             if math.isfinite(v_pc_left):
-                v_corr_prior = cm.value_at("v_corrected", (left[0] + 0.5) * res, (left[1] + 0.5) * res)
+                v_corr_prior = lm.value_at("v_corrected", (left[0] + 0.5) * res, (left[1] + 0.5) * res)
         # 2. correction: the self-check scores the earlier predictions of the cell left, then
         #    every model learns from its observation (features as predicted before it)
         snap = clog.snapshot()
@@ -286,7 +300,7 @@ class Estimator:
         reason = "none"
         if obs is not None:
             self.suite.score(left[0], left[1], obs.value)
-            f = _cell_features(cm, left, self.speed)
+            f = _cell_features(self._cell_map(left), left, self.speed)
             step = self.suite.observe(f, ((left[0] + 0.5) * res, (left[1] + 0.5) * res), obs.value)
             reason = step.reason
         tm["correction"] = (time.perf_counter() - t0) * 1e6
@@ -313,18 +327,19 @@ class Estimator:
             if self.suite.fp is not None or "fp_mean" in cfg.correction.regressors:
                 self._footprint(cm, local.geometry)
         if obs is not None:  # alpha, beta: the parameters right after this cell's observation
-            cm = _set_cell(
-                cm,
-                left,
-                {
-                    "v_imu": obs.value,
-                    "v_imu_raw": obs.value_raw,
-                    "observed": 1.0,
-                    "n_samples": float(obs.n_samples),
-                    "alpha": self.rls.alpha,
-                    "beta": self.rls.beta,
-                },
-            )
+            vals = {
+                "v_imu": obs.value,
+                "v_imu_raw": obs.value_raw,
+                "observed": 1.0,
+                "n_samples": float(obs.n_samples),
+                "alpha": self.rls.alpha,
+                "beta": self.rls.beta,
+            }
+            if self._store is not None and not _holds(cm.geometry, left):
+                one = _set_cell(self._store.read(_one_cell(cm.geometry, left)), left, vals)
+                self._store.write(one)  # a cell left outside the tile (a pose jump)
+            else:
+                cm = _set_cell(cm, left, vals)
         self._costmap = cm
         tm["map_update"] = (time.perf_counter() - t0) * 1e6
         comp["map_update"] += clog.since(snap)[0]
@@ -343,11 +358,14 @@ class Estimator:
         return rec
 
     @property
-    def costmap(self) -> CostMap:
-        """The global cost map, its correction up to date: the published model of the far band on
+    def costmap(self) -> CostMap | BlockCostMap:
+        """The global cost map (a :class:`~roughsense.core.blocks.BlockCostMap` when the drive's
+        rectangle is too large for one grid: :attr:`sparse`), its correction up to date: the published model of the far band on
         every known cell, then the last update's region near the rover (what it was corrected
         with). The whole-map pass (one compiled loop, ~0.25 ms on 160,000 cells) runs here, once
         per change, instead of at every update."""
+        if self._store is not None:
+            return self._sparse_costmap()
         if self._stale:
             self._stale = False
             cm = self._costmap
@@ -355,6 +373,59 @@ class Estimator:
             if self._last_region is not None:
                 self.suite.reapply_region(cm.layers, *self._last_region)
         return self._costmap
+
+    @property
+    def sparse(self) -> bool:
+        """Whether the global map is block-sparse (then :attr:`costmap` is a BlockCostMap)."""
+        return self._store is not None
+
+    def _sparse_costmap(self) -> BlockCostMap:
+        """The block-sparse map: the tile stored, the whole-map correction applied block by block
+        (the same elementwise pass as on a dense map), the last region re-applied on the tile."""
+        store = self._store
+        assert store is not None
+        tile = self._costmap
+        store.write(tile)
+        if self._stale:
+            self._stale = False
+            for blk in store.blocks.values():
+                self.suite.correct_map(blk)
+            tile = store.read(tile.geometry)
+            if self._last_region is not None:
+                self.suite.reapply_region(tile.layers, *self._last_region)
+            store.write(tile)
+            self._costmap = tile
+        return store.to_block_costmap()
+
+    def _working(self, kx: int, ky: int) -> CostMap:
+        """The map the update at cell ``(kx, ky)`` works on: the dense map while it stays within
+        :data:`MAX_DENSE_MAP_CELLS`, else the block-sparse store's tile around the rover."""
+        cm = self._costmap
+        r = self._reach
+        if self._store is None:
+            g = cm.geometry
+            need = GridGeometry.from_keys(kx - r, ky - r, kx + r, ky + r, g.resolution, g.frame)
+            if not g.size or g.contains_grid(need):
+                return cm
+            m = 4 * int(round(self.cfg.grid.window / g.resolution))  # the growth margin of merge
+            u = g.union(need)
+            if (u.nx + 2 * m) * (u.ny + 2 * m) <= MAX_DENSE_MAP_CELLS:
+                return cm
+            self._store = BlockStore.from_costmap(cm, block_edge_for(r))
+            cm = CostMap(GridGeometry(g.resolution, (0, 0), (0, 0), g.frame), {})
+        tile = self._store.tile_around(kx, ky, r)
+        if tile == cm.geometry:
+            return cm
+        self._store.write(cm)
+        return self._store.read(tile)
+
+    def _cell_map(self, key) -> CostMap:
+        """A map holding cell ``key``: the working map, or (block-sparse, a cell outside the
+        tile) a one-cell copy from the store."""
+        cm = self._costmap
+        if self._store is None or _holds(cm.geometry, key):
+            return cm
+        return self._store.read(_one_cell(cm.geometry, key))
 
     @costmap.setter
     def costmap(self, cm: CostMap) -> None:
@@ -548,6 +619,14 @@ def _cell_features(cm: CostMap, key, speed: float) -> np.ndarray:
     if not (0 <= r < g.ny and 0 <= c < g.nx):
         return np.array([np.nan, np.nan, np.nan, 0.0, speed])
     return CorrectionSuite.features(cm.layers, np.array([r]), np.array([c]), speed)[0]
+
+
+def _holds(g: GridGeometry, key) -> bool:
+    return 0 <= key[0] - g.index0[0] < g.nx and 0 <= key[1] - g.index0[1] < g.ny
+
+
+def _one_cell(g: GridGeometry, key) -> GridGeometry:
+    return GridGeometry(g.resolution, (int(key[0]), int(key[1])), (1, 1), g.frame)
 
 
 def _set_cell(cm: CostMap, key, values: dict) -> CostMap:
