@@ -86,19 +86,37 @@ def check_dense_extent(geometry: GridGeometry, pts: np.ndarray) -> None:
 class CellCloud:
     """An accumulated map cloud binned by cell. ``points`` are float64 [m], sorted by cell."""
 
-    def __init__(self, points: np.ndarray, resolution: float, frame: str = "map"):
+    def __init__(
+        self,
+        points: np.ndarray,
+        resolution: float,
+        frame: str = "map",
+        geometry: GridGeometry | None = None,
+        bounds: tuple | None = None,
+    ):
+        """``geometry``: the rectangle to bin over (it must hold every point: a tile of a
+        :class:`BlockedCloud`), instead of the points' own (checked against the dense budget);
+        ``bounds``: :func:`~roughsense.core.kernels.binning.key_bounds` of the points if known."""
         pts = np.ascontiguousarray(points, dtype=np.float64)
         if pts.ndim != 2 or pts.shape[1] != 3:
             raise PointCloudError(f"points must have shape (n, 3), got {pts.shape}")
         self.resolution = float(resolution)
         self.frame = frame
         self._sig: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        if geometry is not None:
+            self.geometry = geometry
+            lin = np.empty(pts.shape[0], np.int32 if geometry.size < 2**31 - 1 else np.int64)
+            k0x, k0y = geometry.index0
+            self.points, self.starts = bin_points(
+                pts, self.resolution, k0x, k0y, geometry.nx, geometry.ny, lin
+            )
+            return
         if pts.shape[0] == 0:
             self.geometry = GridGeometry(self.resolution, (0, 0), (0, 0), frame)
             self.points = pts
             self.starts = np.zeros(1, np.int64)
             return
-        kx0, ky0, kx1, ky1, usable = key_bounds(pts, self.resolution)
+        kx0, ky0, kx1, ky1, usable = bounds if bounds is not None else key_bounds(pts, self.resolution)
         if not usable:
             bad = int((~np.isfinite(pts).all(axis=1)).sum())
             if bad:
@@ -177,3 +195,97 @@ class CellCloud:
             return np.empty((0, 3))
         idx = np.concatenate([np.arange(b, e) for b, e in zip(beg, end) if e > b] or [np.empty(0, np.int64)])
         return self.points[idx]
+
+
+#: the local predictor's cloud is one dense grid while its rectangle has at most
+#: ``RUN_FLOOR_CELLS`` cells, or at most ``RUN_CELLS_PER_POINT`` cells a point (and
+#: ``MAX_DENSE_CELLS``); else it is a :class:`BlockedCloud` (~140 bytes a cell of the rectangle
+#: over the cloud's signatures and the fit cache: 140 MB at the floor)
+RUN_FLOOR_CELLS = 1_000_000
+RUN_CELLS_PER_POINT = 4
+#: block edge [cells] of a :class:`BlockedCloud` (a multiple of every coarse factor up to 64)
+BLOCK_CELLS = 64
+
+
+def run_dense_fits(geometry: GridGeometry, n_points: int) -> bool:
+    """Whether a run's cloud over ``geometry`` stays one dense grid (see :data:`RUN_FLOOR_CELLS`)."""
+    cells = geometry.size
+    return cells <= RUN_FLOOR_CELLS or (cells <= MAX_DENSE_CELLS and cells <= RUN_CELLS_PER_POINT * n_points)
+
+
+class BlockedCloud:
+    """A cloud too spread out for one dense grid (a few far points, a long drive): the points
+    sorted by ``BLOCK_CELLS`` x ``BLOCK_CELLS`` block of the lattice (stable: file order within a
+    block), and a dense :class:`CellCloud` of the 2 x 2 blocks around a window built when asked
+    (:meth:`tile`). Memory follows the points and the occupied blocks, never the rectangle; a
+    cell's points (and their order) are those of the dense binning, so are its fits."""
+
+    def __init__(self, points: np.ndarray, resolution: float, frame: str, bounds: GridGeometry):
+        from roughsense.core.blocks import pair_ids
+
+        self.resolution = float(resolution)
+        self.frame = frame
+        self.geometry = bounds  #: the rectangle of every point (nothing is allocated for it)
+        pts = np.ascontiguousarray(points, dtype=np.float64)
+        B = BLOCK_CELLS
+        bx = np.floor_divide(np.floor(pts[:, 0] / self.resolution).astype(np.int64), B)
+        by = np.floor_divide(np.floor(pts[:, 1] / self.resolution).astype(np.int64), B)
+        bid, ux, uy = pair_ids(bx, by)
+        del bx, by
+        order = np.argsort(bid, kind="stable")
+        self.points = pts[order]
+        self.block_starts = np.searchsorted(bid[order], np.arange(ux.size + 1))
+        self._index = {(int(x), int(y)): i for i, (x, y) in enumerate(zip(ux.tolist(), uy.tolist()))}
+        self._tile: CellCloud | None = None
+
+    def __len__(self) -> int:
+        return int(self.points.shape[0])
+
+    @property
+    def n_blocks(self) -> int:
+        return len(self._index)
+
+    def tile_geometry(self, window: GridGeometry, factor: int) -> GridGeometry:
+        """The blocks holding ``window`` and the coarse cells (``factor``) of its cells."""
+        B = BLOCK_CELLS
+        kx0 = (window.index0[0] // factor) * factor
+        ky0 = (window.index0[1] // factor) * factor
+        kx1 = ((window.index0[0] + window.nx - 1) // factor + 1) * factor - 1
+        ky1 = ((window.index0[1] + window.ny - 1) // factor + 1) * factor - 1
+        bx0, by0, bx1, by1 = kx0 // B, ky0 // B, kx1 // B, ky1 // B
+        return GridGeometry.from_keys(
+            bx0 * B, by0 * B, (bx1 + 1) * B - 1, (by1 + 1) * B - 1, self.resolution, self.frame
+        )
+
+    def tile(self, geometry: GridGeometry) -> CellCloud:
+        """The dense :class:`CellCloud` of the blocks of ``geometry`` (block-aligned), kept
+        until another tile is asked for."""
+        if self._tile is not None and self._tile.geometry == geometry:
+            return self._tile
+        B = BLOCK_CELLS
+        parts = []
+        for by in range(geometry.index0[1] // B, (geometry.index0[1] + geometry.ny) // B):
+            for bx in range(geometry.index0[0] // B, (geometry.index0[0] + geometry.nx) // B):
+                i = self._index.get((bx, by))
+                if i is not None:
+                    parts.append((i, self.points[self.block_starts[i] : self.block_starts[i + 1]]))
+        # in block order: a cell lies in one block, so each cell keeps its points' file order
+        pts = np.concatenate([p for _, p in sorted(parts, key=lambda t: t[0])]) if parts else np.empty((0, 3))
+        self._tile = None
+        self._tile = CellCloud(pts, self.resolution, self.frame, geometry=geometry)
+        return self._tile
+
+
+def run_cloud(points: np.ndarray, resolution: float, frame: str = "map") -> CellCloud | BlockedCloud:
+    """A run's cloud: a dense :class:`CellCloud` within the budget of :func:`run_dense_fits`,
+    else a :class:`BlockedCloud` (bad coordinates raise as :class:`CellCloud` does)."""
+    pts = np.ascontiguousarray(points, dtype=np.float64)
+    if pts.ndim != 2 or pts.shape[1] != 3 or pts.shape[0] == 0:
+        return CellCloud(pts, resolution, frame)
+    b = key_bounds(pts, float(resolution))
+    if not b[4]:
+        return CellCloud(pts, resolution, frame, bounds=b)
+    geo = GridGeometry.from_keys(int(b[0]), int(b[1]), int(b[2]), int(b[3]), float(resolution), frame)
+    if run_dense_fits(geo, int(pts.shape[0])):
+        return CellCloud(pts, resolution, frame, bounds=b)
+    return BlockedCloud(pts, resolution, frame, geo)

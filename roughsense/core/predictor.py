@@ -28,7 +28,7 @@ import math
 import numpy as np
 
 from roughsense.config import Config
-from roughsense.core.cells import CellCloud
+from roughsense.core.cells import BlockedCloud, CellCloud, run_cloud
 from roughsense.core.grid import GridGeometry
 from roughsense.core.kernels.cache import window_fits
 from roughsense.core.kernels.hashing import cell_hashes
@@ -202,7 +202,7 @@ class LocalPredictor:
         self.cfg = cfg or Config()
         self.engine = engine or self.cfg.roughness.engine
         self._fit = get_engine(self.engine)
-        self.cloud: CellCloud | None = None
+        self.cloud: CellCloud | BlockedCloud | None = None
         self.cache: ArrayFitCache | FitCache = (
             ArrayFitCache(self.cfg.grid.coarse_factor) if self._fit is fit_batched else FitCache()
         )
@@ -222,8 +222,8 @@ class LocalPredictor:
             self.cloud = points
         else:
             self.cloud = None  # free the previous map before binning the new one (peak: one map)
-            self.cloud = CellCloud(points, g.resolution, g.frame)
-        if isinstance(self.cache, ArrayFitCache):
+            self.cloud = run_cloud(points, g.resolution, g.frame)
+        if isinstance(self.cache, ArrayFitCache) and isinstance(self.cloud, CellCloud):
             geo = self.cloud.geometry
             self.cloud.signatures()  # computed once per cloud, at ingest
             self.cache.rebase((geo.index0[0], geo.index0[1], geo.nx, geo.ny))
@@ -242,17 +242,23 @@ class LocalPredictor:
             else GridGeometry.window_around(x, y, g.resolution, g.window, g.frame)
         )
         c = self.cache
+        cloud = self.cloud
+        if isinstance(cloud, BlockedCloud):  # the dense tile of the blocks around the window
+            cloud = cloud.tile(cloud.tile_geometry(geom, g.coarse_factor if g.fill_from_coarse else 1))
+            if isinstance(c, ArrayFitCache):
+                t = cloud.geometry
+                c.rebase((t.index0[0], t.index0[1], t.nx, t.ny))
         if isinstance(c, FitCache):
-            fits = c.fits(self._fit, self.cloud, self.cloud.ranges(geom), z, False, self.cfg)
+            fits = c.fits(self._fit, cloud, cloud.ranges(geom), z, False, self.cfg)
             filled = np.zeros(geom.size, bool)
             if g.fill_from_coarse:
-                filled = self._fill(self.cloud, c, geom, fits, z)
+                filled = self._fill(cloud, c, geom, fits, z)
             return assemble_result(geom, fits, filled, self.cfg)
         rc = self.cfg.roughness
-        sig, zlo, zhi = self.cloud.signatures()
+        sig, zlo, zhi = cloud.signatures()
         out, filled, hits, misses, self._buf = window_fits(
-            self.cloud.points,
-            self.cloud.starts,
+            cloud.points,
+            cloud.starts,
             c.g0,
             sig,
             zlo,
@@ -266,7 +272,7 @@ class LocalPredictor:
             rc.score_points,
             g.min_points,
             rc.refine,
-            self.cloud.resolution,
+            cloud.resolution,
             g.coarse_factor,
             g.fill_from_coarse,
             c.fine[0],
