@@ -59,6 +59,10 @@ LATENCY_BLOCKS = (
 )
 
 
+#: half-width [m] of the region published live when the global map is block-sparse
+LIVE_SPARSE_RADIUS_M = 50.0
+
+
 class MapPublisher:
     """The corrected map as OccupancyGrid and GridMap messages, and the Nav2 speed-filter mask
     with its CostmapFilterInfo (see the module doc)."""
@@ -233,7 +237,16 @@ class LiveNode:
         start = time.time_ns()
         pose = self.estimator.pose
         stamp = int(round(pose.t * 1e9)) if pose is not None else start
-        ok = self.publisher.publish(self.estimator.costmap, stamp)
+        cm = self.estimator.costmap
+        if getattr(cm, "sparse", False) and pose is not None:
+            # a block-sparse map (a drive too large for one grid): the blocks around the rover,
+            # a rolling window of LIVE_SPARSE_RADIUS_M (what a planner's local costmap reads)
+            r = LIVE_SPARSE_RADIUS_M
+            g = cm.geometry
+            x0, x1, y0, y1 = g.extent
+            box = (max(pose.x - r, x0), max(pose.y - r, y0), min(pose.x + r, x1), min(pose.y + r, y1))
+            cm = cm.read(bbox=box) if box[0] < box[2] and box[1] < box[3] else None
+        ok = cm is not None and self.publisher.publish(cm, stamp)
         end = time.time_ns()
         if not ok:
             return
