@@ -28,8 +28,6 @@ WORK = Path(
 
 def _one_line(e: BaseException, path) -> None:
     msg = str(e)
-    if "The bag has these topics:\n" in msg:  # a wrong topic type: one line, then the bag's topic table
-        msg = msg.split("\n", 1)[0]
     if "\n" in msg or (path is not None and str(path) not in msg):
         raise AssertionError(f"not a one-line error naming {path}: {msg!r}")
 

@@ -105,10 +105,19 @@ def _format_warning(message, category, filename, lineno, line=None):
     return f"warning: {message}\n"
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with its usage errors on one line (``error: roughsense map: argument --pose:
+    invalid float value: '0x10' (roughsense map --help)``), exit 2, like every other error."""
+
+    def error(self, message: str):  # type: ignore[override]
+        msg = " ".join(message.split())
+        self.exit(2, f"error: {self.prog}: {msg} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
     from roughsense import __version__
 
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="roughsense", description="Terrain vibration cost maps from a rover's LiDAR map and IMU."
     )
     parser.add_argument("--version", action="version", version=f"roughsense {__version__}")
@@ -213,9 +222,10 @@ def _main(argv: list[str] | None, guard) -> int:
         print(f"error: {e}", file=sys.stderr)
         return 2
     except OSError as e:  # a full disk, a read-only or immutable output folder: one line, exit 2
-        from roughsense.io.atomic import write_error
+        from roughsense.io.atomic import write_error, written_since
 
-        if (msg := write_error(e, getattr(args, "output", None))) is None:
+        written = written_since(guard.mark)
+        if (msg := write_error(e, getattr(args, "output", None), written)) is None:
             raise
         print(f"error: {msg}", file=sys.stderr)
         return 2

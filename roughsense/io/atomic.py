@@ -13,7 +13,7 @@ import os
 import re
 import shutil
 import tempfile
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -54,10 +54,13 @@ WRITE_ERRNOS = {
 PATH_ERRNOS = (errno.EEXIST, errno.ENOTDIR, errno.EISDIR)
 
 
-def write_error(e: OSError, output: str | os.PathLike | None = None) -> str | None:
+def write_error(
+    e: OSError, output: str | os.PathLike | None = None, written: Sequence[Path] = ()
+) -> str | None:
     """The one-line message of a write that failed because the disk is full or the folder cannot
     be written (:data:`WRITE_ERRNOS`), naming the file and its folder (or, when the error names no
-    file, the command's ``output``); None for any other error."""
+    file, the command's ``output``); None for any other error. ``written``: the files the command
+    put in place before the failure (each complete), named instead of "unchanged"."""
     what = WRITE_ERRNOS.get(e.errno) if e.errno is not None else None
     if what is None:
         return None
@@ -70,11 +73,19 @@ def write_error(e: OSError, output: str | os.PathLike | None = None) -> str | No
         if full
         else "choose another output folder with -o"
     )
+    done = [Path(p) for p in written if Path(p).exists()]
+    if done:  # files put in place before the failure: complete, and the others as they were
+        names = ", ".join(p.name for p in done[:4]) + (", ..." if len(done) > 4 else "")
+        kept = f"written before it, each complete: {len(done)} file(s) ({names}); the others unchanged"
     if e.filename:  # a file of a staged folder: named as the folder it is for
         target = Path(unstaged(e.filename))
-        return f"cannot write {target}: {what}; the files already in {target.parent} are unchanged ({hint})"
+        if not done:
+            kept = f"the files already in {target.parent} are unchanged"
+        return f"cannot write {target}: {what}; {kept} ({hint})"
     where = f" in {output}" if output is not None else ""
-    return f"cannot write{where}: {what}; the files already there are unchanged ({hint})"
+    if not done:
+        kept = "the files already there are unchanged"
+    return f"cannot write{where}: {what}; {kept} ({hint})"
 
 
 def unstaged(path: str | os.PathLike) -> Path:

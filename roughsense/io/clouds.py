@@ -97,6 +97,15 @@ def _read_ply_pcd(p: Path) -> tuple[np.ndarray, str]:
         if h.encoding == "ascii":
             extra = check_ascii(h)
         pts, reader = _read_open3d(p, h.n_points), "open3d"
+    record = h.record.itemsize if h.record is not None else 1
+    if (reader == "binary" and extra >= record) or (reader != "binary" and extra > 0):
+        # a whole point's worth (or a row) past the declared data: a header that under-claims
+        # (the map would silently hold part of the cloud) or data appended to the file
+        what = f"{extra} bytes ({extra // record} points' worth)" if reader == "binary" else f"{extra} rows"
+        raise InputFileError(
+            f"{p}: its header declares {h.n_points} points, but the file holds {what} more after "
+            "them: a header that under-claims, or data appended to the file; refused"
+        )
     if extra:
         unit = "bytes" if reader == "binary" else "rows"
         warnings.warn(

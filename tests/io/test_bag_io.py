@@ -260,19 +260,18 @@ def test_missing_topic_lists_the_bag_topics(bags):
     with pytest.raises(BagError) as e:
         open_bag(paths["ros2"], BagConfig(imu_topic="/imu/data", auto_topics=False))
     msg = str(e.value)
-    assert "missing topic /imu/data" in msg and "sensor_msgs/msg/Imu" in msg
-    for topic, typ, n in [
-        ("/livox/imu", "sensor_msgs/msg/Imu", 200),
-        ("/tf", "tf2_msgs/msg/TFMessage", 20),
-        ("/cloud_map", "sensor_msgs/msg/PointCloud2", 2),
-        ("/cmd_vel", "geometry_msgs/msg/Twist", 10),
-    ]:
-        assert f"{topic}  " in msg and typ in msg and f"({n} messages)" in msg
-    with pytest.raises(
-        BagError,
-        match=r"topic /livox/imu .* has type sensor_msgs/msg/Imu, expected sensor_msgs/msg/PointCloud2",
-    ):
+    assert "\n" not in msg  # one line: the topic, the type expected, the candidates of that type
+    assert "missing topic /imu/data for the IMU (bag.imu_topic), expected type sensor_msgs/msg/Imu" in msg
+    assert "(the bag's topics of that type: /livox/imu (sensor_msgs/msg/Imu, 200 messages))" in msg
+    with pytest.raises(BagError) as e:
         open_bag(paths["ros1"], BagConfig(cloud_topic="/livox/imu"))
+    msg = str(e.value)
+    assert "\n" not in msg and str(paths["ros1"]) in msg
+    assert (
+        "topic /livox/imu (cloud (map or scans), bag.cloud_topic) has type sensor_msgs/msg/Imu, "
+        "expected sensor_msgs/msg/PointCloud2 (the bag's topics of that type: /cloud_map "
+        "(sensor_msgs/msg/PointCloud2, 2 messages))"
+    ) in msg
 
 
 def test_bad_paths(tmp_path):

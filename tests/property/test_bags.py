@@ -101,7 +101,7 @@ def read_or_refuse(p: Path, intact_n: int) -> None:
                 rep = bag.report
     except RoughSenseError as e:
         # one line (a wrong topic type: one line, then the bag's topic table)
-        msg = str(e).split("\n", 1)[0] if "The bag has these topics:\n" in str(e) else str(e)
+        msg = str(e)
         assert str(p) in msg and "\n" not in msg, msg
         event(f"refused: {type(e).__name__}")
         return

@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 from roughsense.config import BagConfig
 from roughsense.errors import BagError
 from roughsense.io.bags.adapters import frame_id, msgtypes
-from roughsense.io.bags.storage import TopicSummary, format_topics
+from roughsense.io.bags.storage import TopicSummary
 
 IMU_TYPES = msgtypes("imu")
 CLOUD_TYPES = msgtypes("cloud")
@@ -114,7 +114,11 @@ class _Resolver:
         if info is not None:
             if info.msgtype in types:
                 return name
-            self.problems.append(f"topic {name} ({role}, bag.{key}) has type {info.msgtype}, expected {want}")
+            cands = [t for t in _of_type(self.topics, types) if t not in exclude and t != name]
+            self.problems.append(
+                f"topic {name} ({role}, bag.{key}) has type {info.msgtype}, expected {want} "
+                f"({self._candidates(cands)})"
+            )
             return None
         cands = [t for t in _of_type(self.topics, types) if t not in exclude]
         if self.auto and len(cands) == 1:
@@ -131,8 +135,19 @@ class _Resolver:
                 + f" — choose one in the config, e.g. 'bag: {{{key}: {cands[0]}}}'"
             )
         elif required:
-            self.problems.append(f"missing topic {name} for the {role} (bag.{key}), expected type {want}")
+            self.problems.append(
+                f"missing topic {name} for the {role} (bag.{key}), expected type {want} "
+                f"({self._candidates(cands)})"
+            )
         return None
+
+    def _candidates(self, cands: list[str]) -> str:
+        if not cands:
+            return "the bag has no topic of that type"
+        more = ", ..." if len(cands) > 6 else ""
+        return (
+            f"the bag's topics of that type: {', '.join(_describe(self.topics, c) for c in cands[:6])}{more}"
+        )
 
     # ------------------------------------------------------------------ roles
     def imu(self, required: bool) -> None:
@@ -334,11 +349,12 @@ def resolve(
         r.pose("pose" in need)
     r.speed("speed" in need)
     if r.problems:
+        # one line: each problem names the topic, its type and the types expected, with the
+        # candidates of those types; `roughsense info BAG` prints the whole topic table
         raise BagError(
             f"bag {path}: "
             + "; ".join(r.problems)
-            + f". The bag has these topics:\n{format_topics(topics)}\n"
-            "Set the topic names in the config's bag: section."
+            + "; set the topic names in the config's bag: section (`roughsense info` lists the bag's topics)"
         )
     return TopicPlan(r.cfg, r.notes, has_cloud, r.frames)
 
