@@ -7,7 +7,8 @@ including helper threads such as the matplotlib preload).
 Steps: interpreter start-up (to this script's first line, from /proc, 10 ms resolution), imports
 and set-up until the cloud is read, reading, the far-point check and the extent (the first numba
 kernel load from the disk cache lands in the first step that runs a kernel), binning (``CellCloud``), the plane fits (``compute_roughness``), then each output (.npz,
-config, .png, .ply) and the rest (summary, exit). ``bench_process.py`` runs it and reports the
+config, .png, .ply; written concurrently, so their times overlap: "all outputs" is their wall
+time together) and the rest (summary, exit). ``bench_process.py`` runs it and reports the
 medians.
 """
 
@@ -72,7 +73,9 @@ def main(src: str, out: str, preload: bool = True) -> dict:
         ("roughsense.io.costmap_file", "save_costmap", "write .npz"),
         ("roughsense.io.config_file", "save_config", "write config"),
         ("roughsense.viz.maps", "plot_costmap", "write .png"),
+        ("roughsense.viz.raster_map", "write_layer_png", "write .png"),
         ("roughsense.io.costmap_ply", "write_costmap_ply", "write .ply"),
+        ("roughsense.app.concurrent_writes", "write_concurrently", "all outputs (concurrent)"),
     ):
         _wrap(module, attr, name)
     w_wrap, c_wrap = time.perf_counter(), time.process_time()

@@ -18,6 +18,7 @@ float) are dropped like NaN points, counted in ``n_dropped`` and named in a warn
 
 from __future__ import annotations
 
+import contextlib
 import os
 import time
 from dataclasses import dataclass, field
@@ -103,10 +104,8 @@ def map_cloud(
     }
     if geo is not None and not dense_fits(geo, pts.shape[0], MAP_CELLS_PER_POINT):
         if pose is None:
-            with bar(total=pts.shape[0], desc="plane fits", unit="pt", show=progress, unit_scale=True) as pb:
-                bcm = compute_block_roughness(
-                    pts, cfg, engine=engine, progress=pb.update if enabled(progress) else None
-                )
+            with _fit_bar(pts.shape[0], progress) as pb:
+                bcm = compute_block_roughness(pts, cfg, engine=engine, progress=pb.update if pb else None)
             _check_known(bcm.meta, name, cfg)
             bcm.meta.update(meta)
             return MapResult(bcm, None, pts.shape[0], dropped, time.perf_counter() - t0, name)
@@ -114,13 +113,18 @@ def map_cloud(
     else:
         n_all = pts.shape[0]
     cloud = CellCloud(pts, g.resolution, g.frame)
-    with bar(total=len(cloud), desc="plane fits", unit="pt", show=progress, unit_scale=True) as pb:
-        rough = compute_roughness(
-            cloud, cfg, pose=pose, engine=engine, progress=pb.update if enabled(progress) else None
-        )
+    with _fit_bar(len(cloud), progress) as pb:
+        rough = compute_roughness(cloud, cfg, pose=pose, engine=engine, progress=pb.update if pb else None)
     _check_known(rough.stats, name, cfg)
     cm = rough.to_costmap(meta)
     return MapResult(cm, rough, n_all, dropped, time.perf_counter() - t0, name)
+
+
+def _fit_bar(total: int, progress: bool | None):
+    """The plane fits' progress bar; a stand-in without importing tqdm (~0.08 s) when it is off."""
+    if not enabled(progress):
+        return contextlib.nullcontext(None)
+    return bar(total=total, desc="plane fits", unit="pt", show=progress, unit_scale=True)
 
 
 def _check_known(st: dict, name: str, cfg: Config) -> None:

@@ -102,16 +102,19 @@ def run(args) -> int:
     out = Path(args.output)
     log = compile_log()
     snap = log.snapshot()
-    from roughsense.viz.figures import preload
+    from roughsense.viz import raster_map
 
-    preload()  # matplotlib imported on a thread while the kernels (GIL released) fit the map
+    if not raster_map.may_draw(args.layer):  # the figure needs matplotlib: imported on a thread
+        from roughsense.viz.figures import preload  # while the kernels (GIL released) fit the map
+
+        preload()
     res = map_cloud(args.map, cfg, pose=args.pose, engine=args.engine)
     compiled, n_compiled = log.since(snap)
+    from roughsense.app.concurrent_writes import write_concurrently
     from roughsense.io import runfolder as rf
     from roughsense.io.config_file import save_config
     from roughsense.io.costmap_file import save_costmap
     from roughsense.io.costmap_ply import write_costmap_ply
-    from roughsense.viz.maps import plot_costmap
 
     stem = Path(args.map).stem
     if res.sparse:
@@ -119,12 +122,23 @@ def run(args) -> int:
 
         return write_sparse(res, cfg, out, stem, args.layer, compiled, n_compiled)
     cm = res.costmap
-    written = [
-        save_costmap(cm, out / rf.map_costmap(stem)),
-        save_config(cfg, out / rf.CONFIG),
-        plot_costmap(cm, args.layer, path=out / rf.layer_file(stem, args.layer, ".png")),
-    ]
-    written.append(write_costmap_ply(cm, out / rf.layer_file(stem, args.layer, ".ply"), args.layer))
+    png = out / rf.layer_file(stem, args.layer, ".png")
+    if raster_map.can_draw(cm, args.layer):
+        figure = lambda: raster_map.write_layer_png(cm, args.layer, png)  # noqa: E731
+    else:
+        from roughsense.viz.maps import plot_costmap
+
+        figure = lambda: plot_costmap(cm, args.layer, path=png)  # noqa: E731
+    # the writers release the GIL for most of their work: on two cores they overlap
+    written = write_concurrently(
+        [
+            lambda: save_costmap(cm, out / rf.map_costmap(stem)),
+            lambda: write_costmap_ply(cm, out / rf.layer_file(stem, args.layer, ".ply"), args.layer),
+            lambda: save_config(cfg, out / rf.CONFIG),
+            figure,
+        ]
+    )
+    written = [written[0], written[2], written[3], written[1]]  # the order they are listed in
     stale = out / rf.map_tiles(stem)  # the block-sparse map of an earlier run of this cloud: replaced
     if stale.is_dir() and (stale / "index.json").is_file():
         import shutil

@@ -43,12 +43,13 @@ class CellMesh(NamedTuple):
 def layer_colors(
     values: np.ndarray, vmin: float = 0.0, vmax: float = 1.0, cmap: str = "viridis"
 ) -> np.ndarray:
-    """RGB in [0, 1] (n, 3) for values; NaN -> UNKNOWN_RGB."""
-    from matplotlib import colormaps
+    """RGB in [0, 1] (n, 3) for values; NaN -> UNKNOWN_RGB (the colour map from
+    :mod:`roughsense.io.colormap`: no matplotlib for viridis)."""
+    from roughsense.io.colormap import colormap_rgb
 
     v = np.asarray(values, dtype=np.float64)
     t = np.clip((v - vmin) / (vmax - vmin if vmax > vmin else 1.0), 0.0, 1.0)
-    rgb = colormaps[cmap](np.nan_to_num(t))[:, :3]
+    rgb = colormap_rgb(np.nan_to_num(t), cmap)
     rgb[~np.isfinite(v)] = UNKNOWN_RGB
     return rgb
 

@@ -74,23 +74,34 @@ def _pyplot():
 
 def render_cropped(fig, dpi: float = DPI, pad: float = PAD_INCHES) -> np.ndarray | None:
     """The figure drawn once at ``dpi`` with Agg, cropped to its content + ``pad`` inches: uint8
-    RGB ``(h, w, 3)`` (RGBA ``(h, w, 4)`` where the figure is not opaque). None when the content
-    reaches beyond the figure's canvas (cropping cannot show what was not drawn)."""
+    RGB ``(h, w, 3)`` (RGBA ``(h, w, 4)`` where the figure is not opaque). Where the margin
+    reaches beyond the canvas (a constrained layout puts its content a few points from the
+    edge), it is the figure's background colour, as ``savefig(bbox_inches="tight")`` gives it.
+    None when the content itself reaches beyond the canvas (cropping cannot show what was not
+    drawn)."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.colors import to_rgba
 
     canvas = FigureCanvasAgg(fig)
     fig.set_dpi(dpi)
     canvas.draw()
-    box = fig.get_tightbbox(canvas.get_renderer()).padded(pad)  # inches
+    content = fig.get_tightbbox(canvas.get_renderer())  # inches
     img = np.asarray(canvas.buffer_rgba())
     h, w = img.shape[:2]
-    x0, x1 = round(box.x0 * dpi), round(box.x1 * dpi)
-    y0, y1 = round(h - box.y1 * dpi), round(h - box.y0 * dpi)  # rows from the top
     slack = 1  # rounding of the canvas size to whole pixels
-    if x0 < -slack or y0 < -slack or x1 > w + slack or y1 > h + slack:
+    cx0, cx1 = round(content.x0 * dpi), round(content.x1 * dpi)
+    cy0, cy1 = round(h - content.y1 * dpi), round(h - content.y0 * dpi)  # rows from the top
+    if cx0 < -slack or cy0 < -slack or cx1 > w + slack or cy1 > h + slack:
         return None
-    crop = img[max(y0, 0) : min(y1, h), max(x0, 0) : min(x1, w)]
-    return crop[..., :3].copy() if (crop[..., 3] == 255).all() else crop.copy()
+    box = content.padded(pad)
+    x0, x1 = round(box.x0 * dpi), round(box.x1 * dpi)
+    y0, y1 = round(h - box.y1 * dpi), round(h - box.y0 * dpi)
+    bg = np.array([round(255 * c) for c in to_rgba(fig.get_facecolor())], np.uint8)
+    out = np.empty((y1 - y0, x1 - x0, 4), np.uint8)
+    out[...] = bg
+    sy0, sy1, sx0, sx1 = max(y0, 0), min(y1, h), max(x0, 0), min(x1, w)
+    out[sy0 - y0 : sy1 - y0, sx0 - x0 : sx1 - x0] = img[sy0:sy1, sx0:sx1]
+    return out[..., :3].copy() if (out[..., 3] == 255).all() else out
 
 
 def _write_png(fig, fh, dpi: float) -> bool:

@@ -182,7 +182,13 @@ def draw_layer(
 def plot_costmap(costmap, layer: str = "v_pc", path=None, title: str | None = None, path_xy=None, **kw):
     """A top-down figure of one layer with a colour bar and a legend of every mark (unknown,
     observed cells, path, start, end); saved to ``path`` if given (returns the path), else
-    returned as a Figure."""
+    returned as a Figure. A PNG of a numeric layer without path or observed cells is drawn
+    without matplotlib (:mod:`roughsense.viz.raster_map`, the same figure at a tenth of the cost)."""
+    if path is not None and str(path).lower().endswith(".png"):
+        from roughsense.viz import raster_map
+
+        if raster_map.can_draw(costmap, layer, path_xy, **kw):
+            return raster_map.write_layer_png(costmap, layer, path, title)
     plt = pyplot()
     g = costmap.geometry
     w = max(4.0, min(12.0, 2.0 + g.nx / max(g.ny, 1) * 5.0))

@@ -1,7 +1,7 @@
 """``roughsense map`` on a binary PLY / PCD imports only what its work needs (issue 15 item 2),
-checked in a fresh interpreter: numba (the kernels) and matplotlib (the .png), no Open3D (the
-cloud is read by the binary reader, the .ply mesh written with NumPy), no pandas, no rosbags, and
-not scipy.linalg (numba's BLAS probe, skipped by roughsense.core.kernels.numba_startup)."""
+checked in a fresh interpreter: numba (the kernels), no matplotlib (the .png is drawn by
+roughsense.viz.raster_map), no Open3D (the cloud is read by the binary reader, the .ply mesh written
+with NumPy), no pandas, no rosbags, and not scipy.linalg (numba's BLAS probe, skipped by roughsense.core.kernels.numba_startup)."""
 
 from __future__ import annotations
 
@@ -54,7 +54,7 @@ def test_map_of_a_binary_cloud_imports_no_open3d(tmp_path, suffix):
     assert p.returncode == 0, p.stderr[-2000:]
     rc, top, linalg, stdout = json.loads(p.stdout.strip().splitlines()[-1])
     assert rc == 0 and "6000 points" in stdout
-    assert top == ["matplotlib", "numba"]
+    assert top == ["numba"]  # the .png drawn by NumPy + Pillow (roughsense.viz.raster_map)
     assert not linalg
     written = sorted(f.name for f in out.iterdir())
     assert written == ["config.yaml", "site_costmap.npz", "site_v_pc.ply", "site_v_pc.png"]
