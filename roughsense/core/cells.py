@@ -12,8 +12,15 @@ from __future__ import annotations
 import numpy as np
 
 from roughsense.core.grid import GridGeometry
-from roughsense.core.kernels.binning import MAX_COORD, bin_points, key_bounds
-from roughsense.core.kernels.hashing import cell_signatures
+from roughsense.core.kernels.binning import (
+    MAX_COORD,
+    bin_points,
+    bin_points_src,
+    common_prefix,
+    key_bounds,
+    rebin_prefix,
+)
+from roughsense.core.kernels.hashing import cell_signatures, cell_signatures_update
 from roughsense.errors import PointCloudError
 
 #: The dense grid of a cloud (its bounding rectangle of cells) is refused beyond
@@ -93,16 +100,20 @@ class CellCloud:
         frame: str = "map",
         geometry: GridGeometry | None = None,
         bounds: tuple | None = None,
+        keep_src: bool = False,
     ):
         """``geometry``: the rectangle to bin over (it must hold every point: a tile of a
         :class:`BlockedCloud`), instead of the points' own (checked against the dense budget);
-        ``bounds``: :func:`~roughsense.core.kernels.binning.key_bounds` of the points if known."""
+        ``bounds``: :func:`~roughsense.core.kernels.binning.key_bounds` of the points if known;
+        ``keep_src``: keep :attr:`src` (what :meth:`rebinned` needs)."""
         pts = np.ascontiguousarray(points, dtype=np.float64)
         if pts.ndim != 2 or pts.shape[1] != 3:
             raise PointCloudError(f"points must have shape (n, 3), got {pts.shape}")
         self.resolution = float(resolution)
         self.frame = frame
         self._sig: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        #: index in the input of each sorted point (int32; None unless ``keep_src``)
+        self.src: np.ndarray | None = None
         if geometry is not None:
             self.geometry = geometry
             lin = np.empty(pts.shape[0], np.int32 if geometry.size < 2**31 - 1 else np.int64)
@@ -134,9 +145,58 @@ class CellCloud:
         self.geometry = GridGeometry.from_keys(kx0, ky0, kx1, ky1, self.resolution, frame)
         check_dense_extent(self.geometry, pts)
         lin = np.empty(pts.shape[0], np.int32 if self.geometry.size < 2**31 - 1 else np.int64)
+        if keep_src and pts.shape[0] < 2**31 - 1:
+            self.points, self.starts, self.src = bin_points_src(
+                pts, self.resolution, kx0, ky0, self.geometry.nx, self.geometry.ny, lin
+            )
+            return
         self.points, self.starts = bin_points(
             pts, self.resolution, kx0, ky0, self.geometry.nx, self.geometry.ny, lin
         )
+
+    @classmethod
+    def rebinned(cls, prev: CellCloud, prev_input: np.ndarray, points: np.ndarray) -> CellCloud | None:
+        """The binning of ``points`` made from ``prev`` (the binning, with :attr:`src`, of
+        ``prev_input``) when their first points are the same (a map that grew or changed in its
+        last part, as a SLAM voxel map published in key order does): the cells those points fill
+        are copied, only the rest is binned, and only the cells that changed are signed again.
+        Bit for bit the binning (and signatures) of ``points`` from scratch; None (bin from
+        scratch) when less than :data:`REBIN_MIN_SHARE` of the points are shared, or the cloud
+        is not a dense run cloud (:func:`run_dense_fits`)."""
+        pts = points
+        if (
+            prev.src is None
+            or pts.dtype != np.float64
+            or not pts.flags.c_contiguous
+            or pts.ndim != 2
+            or pts.shape[1] != 3
+            or not 0 < pts.shape[0] < 2**31 - 1
+        ):
+            return None
+        L = int(common_prefix(prev_input.view(np.uint64), pts.view(np.uint64)))
+        if L < REBIN_MIN_SHARE * pts.shape[0]:
+            return None
+        res = prev.resolution
+        b = key_bounds(pts, res)
+        if not b[4]:
+            return None
+        geo = GridGeometry.from_keys(int(b[0]), int(b[1]), int(b[2]), int(b[3]), res, prev.frame)
+        if not run_dense_fits(geo, int(pts.shape[0])):
+            return None
+        og, ng = prev.geometry, geo
+        o = (og.index0[0], og.index0[1], og.nx, og.ny)
+        n = (ng.index0[0], ng.index0[1], ng.nx, ng.ny)
+        lin = np.empty(pts.shape[0] - L, np.int32 if ng.size < 2**31 - 1 else np.int64)
+        out, starts, src, changed = rebin_prefix(prev.points, prev.starts, prev.src, o, L, pts, res, n, lin)
+        self = cls.__new__(cls)
+        self.resolution, self.frame, self.geometry = res, prev.frame, ng
+        self.points, self.starts, self.src = out, starts, src
+        self._sig = None
+        if prev._sig is not None:
+            sig, zlo, zhi = (_rebased(a, og, ng, fill) for a, fill in zip(prev._sig, (0, np.inf, -np.inf)))
+            cell_signatures_update(out, starts, changed, sig, zlo, zhi)
+            self._sig = (sig, zlo, zhi)
+        return self
 
     def signatures(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Per cell of ``self.geometry`` (flat, row-major): (signature uint64, zmin, zmax) [m].
@@ -195,6 +255,29 @@ class CellCloud:
             return np.empty((0, 3))
         idx = np.concatenate([np.arange(b, e) for b, e in zip(beg, end) if e > b] or [np.empty(0, np.int64)])
         return self.points[idx]
+
+
+#: :meth:`CellCloud.rebinned` reuses the previous binning when at least this share of the points
+#: lead both clouds unchanged
+REBIN_MIN_SHARE = 0.25
+#: ... and the cloud has at most this many points (it holds the previous cloud while binning the
+#: new one: above, the previous map is freed first and the new one binned whole)
+REBIN_MAX_POINTS = 4_000_000
+
+
+def _rebased(a: np.ndarray, old: GridGeometry, new: GridGeometry, fill) -> np.ndarray:
+    """Per-cell values ``a`` of rectangle ``old`` laid over ``new`` (``fill`` outside ``old``)."""
+    out = np.full(new.size, fill, a.dtype)
+    x0, x1 = max(old.index0[0], new.index0[0]), min(old.index0[0] + old.nx, new.index0[0] + new.nx)
+    y0, y1 = max(old.index0[1], new.index0[1]), min(old.index0[1] + old.ny, new.index0[1] + new.ny)
+    if x1 > x0 and y1 > y0:
+        src = a.reshape(old.shape)[
+            y0 - old.index0[1] : y1 - old.index0[1], x0 - old.index0[0] : x1 - old.index0[0]
+        ]
+        out.reshape(new.shape)[
+            y0 - new.index0[1] : y1 - new.index0[1], x0 - new.index0[0] : x1 - new.index0[0]
+        ] = src
+    return out
 
 
 #: the local predictor's cloud is one dense grid while its rectangle has at most
@@ -276,7 +359,9 @@ class BlockedCloud:
         return self._tile
 
 
-def run_cloud(points: np.ndarray, resolution: float, frame: str = "map") -> CellCloud | BlockedCloud:
+def run_cloud(
+    points: np.ndarray, resolution: float, frame: str = "map", keep_src: bool = False
+) -> CellCloud | BlockedCloud:
     """A run's cloud: a dense :class:`CellCloud` within the budget of :func:`run_dense_fits`,
     else a :class:`BlockedCloud` (bad coordinates raise as :class:`CellCloud` does)."""
     pts = np.ascontiguousarray(points, dtype=np.float64)
@@ -287,5 +372,5 @@ def run_cloud(points: np.ndarray, resolution: float, frame: str = "map") -> Cell
         return CellCloud(pts, resolution, frame, bounds=b)
     geo = GridGeometry.from_keys(int(b[0]), int(b[1]), int(b[2]), int(b[3]), float(resolution), frame)
     if run_dense_fits(geo, int(pts.shape[0])):
-        return CellCloud(pts, resolution, frame, bounds=b)
+        return CellCloud(pts, resolution, frame, bounds=b, keep_src=keep_src)
     return BlockedCloud(pts, resolution, frame, geo)

@@ -28,7 +28,7 @@ import math
 import numpy as np
 
 from roughsense.config import Config
-from roughsense.core.cells import BlockedCloud, CellCloud, run_cloud
+from roughsense.core.cells import REBIN_MAX_POINTS, BlockedCloud, CellCloud, run_cloud
 from roughsense.core.grid import GridGeometry
 from roughsense.core.kernels.cache import window_fits
 from roughsense.core.kernels.hashing import cell_hashes
@@ -207,6 +207,8 @@ class LocalPredictor:
             ArrayFitCache(self.cfg.grid.coarse_factor) if self._fit is fit_batched else FitCache()
         )
         self._buf = np.empty((256, 3))
+        self._input: np.ndarray | None = None  #: the last map ingested, in its own order
+        self.rebinned = 0  #: maps binned from the previous one (CellCloud.rebinned)
         self._sub = np.empty((3, max(self.cfg.roughness.score_points, 3)))
 
     def set_map(self, points: np.ndarray | CellCloud) -> CellCloud:
@@ -219,10 +221,22 @@ class LocalPredictor:
                 raise ConfigError(
                     f"CellCloud resolution {points.resolution} m != grid.resolution {g.resolution} m"
                 )
-            self.cloud = points
+            self.cloud, self._input = points, None
         else:
-            self.cloud = None  # free the previous map before binning the new one (peak: one map)
-            self.cloud = run_cloud(points, g.resolution, g.frame)
+            prev, prev_in = self.cloud, self._input
+            self.cloud, self._input = None, None
+            pts = np.ascontiguousarray(points, dtype=np.float64)
+            cloud = None
+            small = pts.ndim == 2 and pts.shape[0] <= REBIN_MAX_POINTS
+            if small and isinstance(prev, CellCloud) and prev_in is not None:
+                cloud = CellCloud.rebinned(prev, prev_in, pts)  # only what changed since the last map
+                self.rebinned += cloud is not None
+            del prev, prev_in  # else freed before binning the new one (peak: one map)
+            if cloud is None:
+                cloud = run_cloud(pts, g.resolution, g.frame, keep_src=small)
+            self.cloud = cloud
+            if small and isinstance(cloud, CellCloud):
+                self._input = pts  # compared with the next map
         if isinstance(self.cache, ArrayFitCache) and isinstance(self.cloud, CellCloud):
             geo = self.cloud.geometry
             self.cloud.signatures()  # computed once per cloud, at ingest

@@ -108,3 +108,117 @@ def bin_points(pts, res, kx0, ky0, nx, ny, lin):
         out[j, 2] = pts[i, 2]
         pos[c] = j + 1
     return out, starts
+
+
+@njit(cache=True, nogil=True)
+def common_prefix(a, b):
+    """How many leading points (rows of two (n, 3) uint64 views of float64 clouds) are equal bit
+    for bit."""
+    n = min(a.shape[0], b.shape[0])
+    for i in range(n):
+        if a[i, 0] != b[i, 0] or a[i, 1] != b[i, 1] or a[i, 2] != b[i, 2]:
+            return i
+    return n
+
+
+@njit(cache=True, nogil=True)
+def bin_points_src(pts, res, kx0, ky0, nx, ny, lin):
+    """:func:`bin_points`, and ``src``: the index in ``pts`` of each sorted point (int32)."""
+    n = pts.shape[0]
+    ncell = nx * ny
+    if math.frexp(res)[0] == 0.5:
+        _cell_ids_scaled(pts, 1.0 / res, kx0, ky0, nx, lin)
+    else:
+        _cell_ids(pts, res, kx0, ky0, nx, lin)
+    starts = np.zeros(ncell + 1, np.int64)
+    for i in range(n):
+        starts[lin[i] + 1] += 1
+    for c in range(ncell):
+        starts[c + 1] += starts[c]
+    pos = starts[:-1].copy()
+    out = np.empty((n, 3))
+    src = np.empty(n, np.int32)
+    for i in range(n):
+        c = lin[i]
+        j = pos[c]
+        out[j, 0] = pts[i, 0]
+        out[j, 1] = pts[i, 1]
+        out[j, 2] = pts[i, 2]
+        src[j] = i
+        pos[c] = j + 1
+    return out, starts, src
+
+
+@njit(cache=True, nogil=True)
+def rebin_prefix(opts, ostarts, osrc, og, L, pts, res, ng, lin):
+    """The stable counting sort of ``pts`` over the rectangle ``ng = (kx0, ky0, nx, ny)`` from the
+    sort of a previous cloud (``opts``, ``ostarts``, ``osrc`` over ``og``) whose first ``L``
+    points equal those of ``pts``: a cell holds its points in file order, so its first points are
+    the previous cloud's points of index < L (copied as runs), followed by the new points of
+    index >= L (binned). ``lin``: scratch of ``n - L`` integers. Returns (sorted points, starts,
+    src, changed: the cells of ``ng`` whose points differ from the previous cloud's)."""
+    n = pts.shape[0]
+    okx0, oky0, onx, ony = og
+    nkx0, nky0, nnx, nny = ng
+    ncell = nnx * nny
+    sub = pts[L:]
+    if math.frexp(res)[0] == 0.5:
+        _cell_ids_scaled(sub, 1.0 / res, nkx0, nky0, nnx, lin)
+    else:
+        _cell_ids(sub, res, nkx0, nky0, nnx, lin)
+    cnt = np.zeros(ncell + 1, np.int64)
+    changed = np.zeros(ncell, np.bool_)
+    for i in range(n - L):
+        cnt[lin[i] + 1] += 1
+        changed[lin[i]] = True
+    pre = np.zeros(ncell, np.int64)  # prefix points of each new cell
+    for r in range(ony):
+        for q in range(onx):
+            oc = r * onx + q
+            b = ostarts[oc]
+            e = ostarts[oc + 1]
+            if e == b:
+                continue
+            k = b
+            while k < e and osrc[k] < L:
+                k += 1
+            col = okx0 + q - nkx0
+            row = oky0 + r - nky0
+            if 0 <= col < nnx and 0 <= row < nny:
+                c = row * nnx + col
+                pre[c] = k - b
+                cnt[c + 1] += k - b
+                if k < e:
+                    changed[c] = True  # points of index >= L left the cell
+    for c in range(ncell):
+        cnt[c + 1] += cnt[c]
+    out = np.empty((n, 3))
+    src = np.empty(n, np.int32)
+    pos = cnt[:-1].copy()
+    for r in range(ony):
+        for q in range(onx):
+            col = okx0 + q - nkx0
+            row = oky0 + r - nky0
+            if not (0 <= col < nnx and 0 <= row < nny):
+                continue
+            c = row * nnx + col
+            m = pre[c]
+            if m == 0:
+                continue
+            b = ostarts[r * onx + q]
+            j = pos[c]
+            for t in range(m):
+                out[j + t, 0] = opts[b + t, 0]
+                out[j + t, 1] = opts[b + t, 1]
+                out[j + t, 2] = opts[b + t, 2]
+                src[j + t] = osrc[b + t]
+            pos[c] = j + m
+    for i in range(n - L):
+        c = lin[i]
+        j = pos[c]
+        out[j, 0] = sub[i, 0]
+        out[j, 1] = sub[i, 1]
+        out[j, 2] = sub[i, 2]
+        src[j] = L + i
+        pos[c] = j + 1
+    return out, cnt, src, changed

@@ -97,3 +97,31 @@ def cell_signatures(pts, starts):
         zlo[c] = lo
         zhi[c] = hi
     return sig, zlo, zhi
+
+
+@njit(cache=True, nogil=True)
+def cell_signatures_update(pts, starts, changed, sig, zlo, zhi):
+    """:func:`cell_signatures` of the cells where ``changed`` is set, written into ``sig``,
+    ``zlo``, ``zhi`` in place (the other cells keep theirs)."""
+    u = pts.view(np.uint64)
+    for c in range(starts.shape[0] - 1):
+        if not changed[c]:
+            continue
+        b = starts[c]
+        e = starts[c + 1]
+        if e == b:
+            sig[c] = np.uint64(0)
+            zlo[c] = np.inf
+            zhi[c] = -np.inf
+            continue
+        h = np.uint64(1469598103934665603)
+        lo = np.inf
+        hi = -np.inf
+        for i in range(b, e):
+            h = mix(h ^ (u[i, 0] * C1 + u[i, 1] * C2 + u[i, 2] * C3))
+            z = pts[i, 2]
+            lo = min(lo, z)
+            hi = max(hi, z)
+        sig[c] = mix(h ^ np.uint64(e - b)) | np.uint64(1)
+        zlo[c] = lo
+        zhi[c] = hi
