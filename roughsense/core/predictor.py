@@ -211,7 +211,7 @@ class LocalPredictor:
         self.rebinned = 0  #: maps binned from the previous one (CellCloud.rebinned)
         self._sub = np.empty((3, max(self.cfg.roughness.score_points, 3)))
 
-    def set_map(self, points: np.ndarray | CellCloud) -> CellCloud:
+    def set_map(self, points: np.ndarray | CellCloud) -> CellCloud | BlockedCloud:
         """Ingest a new accumulated cloud (the whole map so far, as SLAM publishes it): bin it by
         cell and, for the batched engine, sign each cell and carry the cache over. Cached fits of
         cells whose points did not change stay valid."""
@@ -226,7 +226,7 @@ class LocalPredictor:
             prev, prev_in = self.cloud, self._input
             self.cloud, self._input = None, None
             pts = np.ascontiguousarray(points, dtype=np.float64)
-            cloud = None
+            cloud: CellCloud | BlockedCloud | None = None
             small = pts.ndim == 2 and pts.shape[0] <= REBIN_MAX_POINTS
             if small and isinstance(prev, CellCloud) and prev_in is not None:
                 cloud = CellCloud.rebinned(prev, prev_in, pts)  # only what changed since the last map
@@ -241,6 +241,7 @@ class LocalPredictor:
             geo = self.cloud.geometry
             self.cloud.signatures()  # computed once per cloud, at ingest
             self.cache.rebase((geo.index0[0], geo.index0[1], geo.nx, geo.ny))
+        assert self.cloud is not None
         return self.cloud
 
     def predict(
