@@ -78,6 +78,7 @@ class Case:
     skip: str = ""  #: why this case cannot run here
     driver: str | None = None  #: python source run instead of ``-m roughsense`` (argv follows)
     background: Callable[[], Callable[[], None]] | None = None  #: started with the process; returns its stop
+    before: object = None  #: the snapshot of ``out`` before the command (set when it runs)
 
 
 @dataclasses.dataclass
@@ -143,7 +144,7 @@ def _preexec(case: Case) -> Callable[[], None]:
 def execute(case: Case) -> Result:
     if case.skip:
         return Result(case.name, None, 0.0, 0.0, True, [f"skipped: {case.skip}"], "")
-    before = snapshot(case.out)
+    before = case.before = snapshot(case.out)
     if case.setup:
         case.setup()
     env = dict(os.environ, OPENBLAS_NUM_THREADS="1", ROUGHSENSE_PROGRESS="0", PYTHONPATH=str(ROOT))
@@ -505,6 +506,8 @@ def bag_run_check(case: Case, r: subprocess.CompletedProcess) -> list[str]:
     with the damage reported in the summary's problems (or nothing read differently)."""
     out = case.out
     assert out is not None
+    if r.returncode == 2 and snapshot(out) == case.before:
+        return []  # refused in one line, the folder as it was
     if r.returncode == 0 or (out / "summary.json").is_file():
         if not out.is_dir():
             return ["exit 0 without a run folder"]
@@ -591,10 +594,16 @@ def bag_cases(f: Fixtures, rng: random.Random, n_mutants: int) -> list[Case]:
         Case(
             "run/every_cloud_undecodable",
             ["run", str(p), "-o", str(out)],
-            names=("no update",),
+            expect_partial=True,
             out=out,
-            check=lambda c, r: (
-                [] if "could not be decoded" in r.stderr else ["no word on the undecodable clouds"]
+            check=lambda c, r, out=out: (
+                ([] if "could not be decoded" in r.stderr and "no update" in r.stderr else ["no word on why"])
+                + (
+                    []
+                    if (out / "summary.json").is_file()
+                    and json.loads((out / "summary.json").read_text())["partial"]
+                    else ["no partial run folder"]
+                )
             ),
         )
     )
@@ -751,24 +760,46 @@ def value_cases(f: Fixtures) -> list[Case]:
         out = f.out(f"imu_{name}")
         cases.append(Case(f"imu/{name}", ["imu", str(p), "-o", str(out)], names=(str(p), *names), out=out))
 
-    bad_imu(
+    def usable_imu(name: str, text: str | bytes, said: str) -> None:
+        """Usable data, the damage reported: exit 0 and a warning that says what was done."""
+        p = f.file(f"imu/{name}.csv", text)
+        out = f.out(f"imu_{name}")
+        cases.append(
+            Case(
+                f"imu/{name}(usable)",
+                ["imu", str(p), "-o", str(out)],
+                expect=(0,),
+                check=lambda c, r, said=said: [] if said in r.stderr else [f"no warning saying {said!r}"],
+            )
+        )
+
+    row = good[100].split(",")[0]
+    usable_imu(
         "digits_400",
-        "\n".join(good[:100] + [good[100].split(",")[0] + "," + "9" * 400 + ",0,9.8"] + good[101:]) + "\n",
+        "\n".join(good[:100] + [row + "," + "9" * 400 + ",0,9.8"] + good[101:]) + "\n",
+        "dropped 1 rows",
     )
-    bad_imu("digits_400_time", "\n".join(good[:100] + ["9" * 400 + ",0,0,9.8"] + good[101:]) + "\n")
+    usable_imu(
+        "digits_400_time",
+        "\n".join(good[:100] + ["9" * 400 + ",0,0,9.8"] + good[101:]) + "\n",
+        "dropped 1 rows",
+    )
+    usable_imu(
+        "word_in_cell", "\n".join(good[:100] + [row + ",abc,0,9.8"] + good[101:]) + "\n", "dropped 1 rows"
+    )
+    usable_imu("time_backwards", "\n".join([good[0]] + good[1:][::-1]) + "\n", "sorted")
     bad_imu(
-        "word_in_cell", "\n".join(good[:100] + [good[100].split(",")[0] + ",abc,0,9.8"] + good[101:]) + "\n"
+        "not_utf8",
+        ("\n".join(good[:100]) + "\n").encode()
+        + b"0.5,\xff\xfe,1,2\n"
+        + ("\n".join(good[101:]) + "\n").encode(),
+        "utf-8",
     )
     bad_imu("missing_column", "\n".join([x.rsplit(",", 1)[0] for x in good]) + "\n", "az")
     bad_imu("header_only", good[0] + "\n")
     bad_imu("empty", "")
     bad_imu("binary", bytes(random.Random(3).randrange(256) for _ in range(3000)))
-    bad_imu("time_backwards", "\n".join([good[0]] + good[1:][::-1]) + "\n")
     bad_imu("all_nan", "\n".join([good[0]] + [f"{i / 200:.4f},nan,nan,nan" for i in range(500)]) + "\n")
-    bad_imu(
-        "not_utf8",
-        good[0] + "\n" + "\n".join(good[1:50]) + "\n\xff\xfe,1,2,3\n".encode("latin-1").decode("latin-1"),
-    )
     # cost maps: npz with a string layer, pickled, a zip bomb, cut
     from roughsense.io.costmap_file import load_costmap, save_costmap
 
@@ -841,7 +872,7 @@ def value_cases(f: Fixtures) -> list[Case]:
         ["imu", str(f.imu_csv)],
         ["evaluate", str(f.run_done)],
         ["demo"],
-        ["spectrum", str(f.imu_csv), str(f.imu_csv)],
+        ["spectrum", "--stationary", str(f.imu_csv), "--moving", str(f.imu_csv)],
     ):
         cases.append(
             Case(f"{cmd[0]}/-o existing file", [*cmd, "-o", str(afile)], names=(str(afile),), out=afile)
@@ -868,10 +899,10 @@ def value_cases(f: Fixtures) -> list[Case]:
     )
     cases.append(
         Case(
-            "export/-o DIR",
-            ["export", str(f.costmap), "-f", "nav2", "-o", str(adir)],
-            names=(str(adir),),
-            out=adir,
+            "export/-o a file's subfolder",
+            ["export", str(f.costmap), "-f", "nav2", "-o", str(afile / "m.yaml")],
+            names=(str(afile),),
+            out=afile,
         )
     )
     # evaluate / export of things that are not a (complete) run folder
@@ -1262,33 +1293,78 @@ def live_cases(f: Fixtures, rng: random.Random, n: int) -> list[Case]:
 
 
 def failed_run_export_cases(f: Fixtures) -> list[Case]:
-    """A run that failed over a complete one, then ``export`` of that folder: the earlier map or
-    the new partial one, never a mix; an export of a partial run says so."""
+    """A run that failed over a complete one (the earlier run kept, exported as it is), a run
+    that stopped midway over a complete one (the new partial run, never a mix), and ``export``
+    of each: a partial run's map is exported with a warning saying so."""
+    from roughsense.io.bags import BagMessage, ros_messages, write_messages
+
     bag, data = f.bag_copy("ros1", "export_cut")
     data.write_bytes(cut(data.read_bytes(), 0.5))
-    done = f.copy_run("export_failed")
-    out = f.out("export_failed")
-    cases = [
+    msgs = list(ros_messages(f.recs, f.cfg.bag, "ros1"))
+    junk = [
+        BagMessage(m.topic, m.msgtype, m.t_ns, bytes(range(7))) if "cloud" in m.topic else m for m in msgs
+    ]
+    partial_bag = write_messages(f.d / "bags" / "export_partial.bag", junk, "ros1")
+    failed, partial = f.copy_run("export_failed"), f.copy_run("export_partial")
+    kept = snapshot(failed)
+    # a run stopped midway (by Ctrl-C, say): its map and summary flagged partial
+    from roughsense.io.costmap_file import load_costmap, save_costmap
+
+    stopped = f.copy_run("export_stopped")
+    cm = load_costmap(stopped / "costmap.npz")
+    save_costmap(
+        type(cm)(cm.geometry, dict(cm.layers), {**cm.meta, "partial": True}), stopped / "costmap.npz"
+    )
+    summary = json.loads((stopped / "summary.json").read_text())
+    summary.update(partial=True, reason="interrupted (Ctrl-C) after 5 updates")
+    (stopped / "summary.json").write_text(json.dumps(summary))
+
+    def exported(word: str):
+        def check(case: Case, r) -> list[str]:
+            return [] if word in r.stderr else [f"export did not say {word!r}"]
+
+        return check
+
+    def mixed(case: Case, r, out=partial) -> list[str]:
+        s = json.loads((out / "summary.json").read_text())
+        bad = run_folder_problems(out)
+        if not s.get("partial"):
+            bad.append("the folder is not the new partial run")
+        return bad
+
+    return [
         Case(
             "run/failed_over_complete(--force)",
-            ["run", str(bag), "-o", str(done), "--force"],
-            expect=(2,),
-            expect_partial=True,
-            out=done,
-            check=bag_run_check,
+            ["run", str(bag), "-o", str(failed), "--force"],
+            out=failed,
+            names=(str(bag),),
         ),
         Case(
-            "export/of_the_failed_run",
-            ["export", str(done), "-f", "nav2", "-o", str(out / "m.yaml")],
-            expect=(0, 2),
-            check=lambda c, r: (
-                []
-                if r.returncode == 2 or "partial" in r.stdout + r.stderr
-                else ["a partial run exported without a word"]
-            ),
+            "export/of_the_kept_run",
+            ["export", str(failed), "-f", "nav2", "-o", str(f.out("exp_kept") / "m.yaml")],
+            expect=(0,),
+            check=lambda c, r: [] if snapshot(failed) == kept else ["the kept run changed"],
+        ),
+        Case(
+            "run/stopped_midway_over_complete(--force)",
+            ["run", str(partial_bag), "-o", str(partial), "--force"],
+            expect_partial=True,
+            out=partial,
+            check=mixed,
+        ),
+        Case(
+            "export/of_the_partial_run_without_map",
+            ["export", str(partial), "-f", "nav2", "-o", str(f.out("exp_part") / "m.yaml")],
+            names=(str(partial), "partial run"),
+            out=f.out("exp_part"),
+        ),
+        Case(
+            "export/of_a_stopped_run",
+            ["export", str(stopped), "-f", "nav2", "-o", str(f.out("exp_stop") / "m.yaml")],
+            expect=(0,),
+            check=exported("partial run (interrupted (Ctrl-C) after 5 updates)"),
         ),
     ]
-    return cases
 
 
 # ------------------------------------------------------------------------------------- main

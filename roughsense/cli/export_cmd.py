@@ -145,6 +145,14 @@ def run(args) -> int:
     bag_format_of(args.storage)  # a bad --storage is an error whatever the format
     src = load_costmap_source(args.costmap)
     cm = src.costmap
+    if cm.meta.get("partial"):  # a run stopped midway: exported, and said so
+        import warnings
+
+        warnings.warn(
+            f"{src.costmap_path} is the map of a partial run{_partial_reason(src.costmap_path)}: "
+            "it covers only what was processed",
+            stacklevel=1,
+        )
     stray = [
         "--" + k.replace("_", "-")
         for k in CLI_OPTIONS
@@ -170,3 +178,17 @@ def run(args) -> int:
     for w in written:
         print(f"wrote {w}")
     return 0
+
+
+def _partial_reason(costmap_path) -> str:
+    """`` (REASON)`` from the run folder's summary.json beside the cost map, if there is one."""
+    import json
+    from pathlib import Path
+
+    from roughsense.io.error_text import error_text
+
+    try:
+        reason = json.loads((Path(costmap_path).parent / "summary.json").read_text()).get("reason", "")
+    except (OSError, ValueError, AttributeError):
+        return ""
+    return f" ({error_text(ValueError(reason), limit=200, kind=False)})" if reason else ""

@@ -202,7 +202,34 @@ def _check_laz(p: Path, header) -> None:
             f"{p}: damaged LAZ file: {n} points declared, but its {chunks} chunks of {chunk_size} points "
             f"hold at most {chunks * chunk_size}"
         )
-    _check_laz_layers(p, data, start, table)
+    if chunk_size not in (0, _VARIABLE_CHUNKS) and n <= (chunks - 1) * chunk_size:
+        raise InputFileError(
+            f"{p}: damaged LAZ file: {n} points declared, but its {chunks} chunks of {chunk_size} points "
+            f"hold more than {(chunks - 1) * chunk_size} (a header that under-claims its points)"
+        )
+    entries = _chunk_table(p, data, start)
+    if chunk_size == _VARIABLE_CHUNKS:  # the table holds each chunk's point count: they add up to n
+        held = sum(int(k) for k, _ in entries)
+        if held != n:
+            raise InputFileError(
+                f"{p}: damaged LAZ file: {n} points declared, but its chunk table lists {held} points "
+                f"in {len(entries)} chunks"
+            )
+    _check_laz_layers(p, data, start, table, entries)
+
+
+def _chunk_table(p: Path, vlr_data: bytes, start: int) -> list[tuple[int, int]]:
+    """The LAZ chunk table, (points, bytes) per chunk (read by lazrs, once its offset and count
+    were checked: no allocation beyond the file's size)."""
+    lazrs = __import__("lazrs")
+    with open(p, "rb") as fh:
+        fh.seek(start)
+        try:
+            return [(int(k), int(b)) for k, b in lazrs.read_chunk_table(fh, lazrs.LazVlr(vlr_data))]
+        except BaseException as e:
+            if not _reader_error(e):
+                raise
+            raise InputFileError(f"{p}: damaged LAZ file: its chunk table: {error_text(e)}") from None
 
 
 #: layers per LASzip item type of the layered (LAS 1.4 point formats 6-10) compressor; BYTE14
@@ -210,7 +237,9 @@ def _check_laz(p: Path, header) -> None:
 _LAYERS = {10: 9, 11: 1, 12: 2, 13: 1}
 
 
-def _check_laz_layers(p: Path, vlr_data: bytes, start: int, table: int) -> None:
+def _check_laz_layers(
+    p: Path, vlr_data: bytes, start: int, table: int, entries: list[tuple[int, int]]
+) -> None:
     """The layer sizes at the start of each chunk of a layered LAZ (point formats 6-10) checked
     against the chunk's size: lazrs allocates every layer at its stored size (up to 4 GB each, a
     process abort when that fails) before it reads it."""
@@ -226,15 +255,7 @@ def _check_laz_layers(p: Path, vlr_data: bytes, start: int, table: int) -> None:
         return  # the older, non-layered compressor: no sizes stored ahead of the data
     first = sum(size for _, size, _ in items)  # the chunk's first point, stored raw
     n_layers = sum(size if t == 14 else _LAYERS[t] for t, size, _ in items)
-    lazrs = __import__("lazrs")
     with open(p, "rb") as fh:
-        fh.seek(start)
-        try:
-            entries = lazrs.read_chunk_table(fh, lazrs.LazVlr(vlr_data))
-        except BaseException as e:
-            if not _reader_error(e):
-                raise
-            raise InputFileError(f"{p}: damaged LAZ file: its chunk table: {error_text(e)}") from None
         pos = start + 8
         for k, (_, nbytes) in enumerate(entries):
             fh.seek(pos + first + 4)
@@ -286,12 +307,22 @@ def _check_size(info: LasInfo) -> None:
             raise InputFileError(
                 f"{info.path}: its LAS header could not be read: {error_text(e, kind=False)}"
             ) from None
-    need = int(h.offset_to_point_data) + info.n_points * int(h.point_format.size)
+    size = int(h.point_format.size)
+    need = int(h.offset_to_point_data) + info.n_points * size
     have = info.path.stat().st_size
     if have < need:
         raise InputFileError(
             f"{info.path}: truncated LAS file: the header declares {info.n_points} points "
             f"({need} bytes with the header), the file has {have} bytes"
+        )
+    # the point records end where the extended VLRs (LAS 1.4) or the waveform packets (1.3) begin
+    ends = [int(getattr(h, a, 0) or 0) for a in ("start_of_first_evlr", "start_of_waveform_data_packet_record")]
+    end = min([e for e in ends if need <= e < have] or [have])
+    if end - need >= size:
+        raise InputFileError(
+            f"{info.path}: its header declares {info.n_points} points, but the file holds "
+            f"{(end - need) // size} more point records after them: a header that under-claims its "
+            "points, or data appended to the file; refused"
         )
 
 

@@ -49,6 +49,7 @@ and :data:`VPC_VS_TRUTH_PNG`; over all cases :data:`DEMO_SUMMARY_CSV`, :data:`DE
 
 from __future__ import annotations
 
+import json
 import os
 from pathlib import Path
 
@@ -190,7 +191,14 @@ def find_costmap(folder: str | os.PathLike) -> Path:
     p = Path(folder)
     cand = [p / COSTMAP] if (p / COSTMAP).is_file() else sorted(p.glob("*costmap*.npz"))
     if not cand:
-        raise InputFileError(f"folder {p} holds no cost map (expected {COSTMAP} or *_{COSTMAP})")
+        why = ""
+        try:  # a run stopped before its first update: its summary says why
+            summary = json.loads((p / SUMMARY).read_text())
+            if isinstance(summary, dict) and summary.get("partial") and summary.get("reason"):
+                why = f"; it is a partial run: {' '.join(str(summary['reason']).split())[:200]}"
+        except (OSError, ValueError):
+            pass
+        raise InputFileError(f"folder {p} holds no cost map (expected {COSTMAP} or *_{COSTMAP}){why}")
     if len(cand) > 1:
         raise InputFileError(
             f"folder {p} holds several cost maps ({', '.join(c.name for c in cand)}): name the one to use"
