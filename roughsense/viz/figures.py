@@ -30,6 +30,7 @@ from roughsense.io.atomic import atomic_path
 
 DPI = 130  # saved figures [dots per inch]
 PAD_INCHES = 0.1  # margin around the content of a saved figure [in] (matplotlib's default)
+SLACK_INCHES = 0.5  # a laid-out figure wider than its content by more than this is narrowed to it
 PNG_COMPRESS_LEVEL = 1  # zlib level of PNG figures: 1 is ~2x faster than 6 for ~15 % more bytes
 
 
@@ -86,6 +87,13 @@ def render_cropped(fig, dpi: float = DPI, pad: float = PAD_INCHES) -> np.ndarray
     fig.set_dpi(dpi)
     canvas.draw()
     content = fig.get_tightbbox(canvas.get_renderer())  # inches
+    width = fig.get_size_inches()[0]
+    if fig.get_layout_engine() is not None and content.width < width - SLACK_INCHES:
+        # a layout of aspect-locked maps narrower than the figure: the figure is narrowed to them
+        # and laid out again, so that what is centred on the figure (its legend) is centred on them
+        fig.set_size_inches(content.width + 2 * pad, fig.get_size_inches()[1])
+        canvas.draw()
+        content = fig.get_tightbbox(canvas.get_renderer())
     img = np.asarray(canvas.buffer_rgba())
     h, w = img.shape[:2]
     slack = 1  # rounding of the canvas size to whole pixels
