@@ -62,6 +62,7 @@ from roughsense.core.records import CloudMap, ImuBatch, ImuSample, Pose, Speed
 from roughsense.errors import BagError, PointCloudError
 from roughsense.io.bags.adapters import ADAPTERS, msgtypes
 from roughsense.io.bags.fastcdr import IMU, imu_decoder
+from roughsense.io.bags.fasttf import TF, tf_decoder
 from roughsense.io.bags.report import BagReport, tally
 from roughsense.io.bags.scans import ScanIngest
 from roughsense.io.bags.storage import TopicSummary, bag_format, open_reader, topics_of
@@ -259,7 +260,9 @@ class Replay:
         errors = getattr(reader, "read_errors", [])
         n_errors = len(errors)
         it = reader.messages(connections=conns)
-        fast_imu = imu_decoder(reader)  # None: every message through rosbags
+        # the two most frequent messages read by a few struct calls (None: through rosbags)
+        fast = {t: f for t, f in ((IMU, imu_decoder(reader)), (TF, tf_decoder(reader))) if f is not None}
+        heap, window = self.heap, self.window
         while True:
             try:
                 item = next(it)
@@ -277,7 +280,8 @@ class Replay:
             rep.span = (first, max(src.position, rep.span[1] if rep.span else src.position))
             tally(rep.read, conn.topic)
             try:
-                msg = fast_imu(raw) if fast_imu is not None and conn.msgtype == IMU else None
+                dec = fast.get(conn.msgtype)
+                msg = dec(raw) if dec is not None else None
                 if msg is None:
                     msg = reader.deserialize(raw, conn.msgtype)
             except Exception as e:  # noqa: BLE001 - AnyReaderError and whatever a garbage buffer raises
@@ -294,7 +298,8 @@ class Replay:
             except _DECODE_ERRORS as e:  # deserialised but inconsistent (e.g. garbage field values)
                 self._corrupt(conn.topic, bag_ns, e)
                 continue
-            yield from self._drain(final=False)
+            if heap and heap[0][0] <= self.max_seen - window:  # something to emit
+                yield from self._drain(final=False)
         self.scans.poll(int(src.position * 1e9), final=True)
         yield from self._drain(final=True)
         yield from self._flush_imu()
@@ -357,6 +362,13 @@ class Replay:
                     tally(self.report.late_dropped, _topic_of(rec, self.cfg, self.pose_label))
                     continue
             self.last_emitted = t_ns
+            if self.batch_imu and type(rec) is ImuSample:  # the most frequent record, first
+                tally(self.report.counts, "ImuSample")
+                self.imu_buf_t.append(rec.t)
+                self.imu_buf_a.append((rec.ax, rec.ay, rec.az))
+                if len(self.imu_buf_t) >= self.max_batch:
+                    yield from self._flush_imu()
+                continue
             if isinstance(rec, Pose):
                 if self.last_pose_t is not None and t_ns - self.last_pose_t > self.cfg.max_pose_gap * 1e9:
                     self.report.pose_gaps.append((self.last_pose_t / 1e9, t_ns / 1e9))
