@@ -187,12 +187,29 @@ def main(argv: list[str] | None = None) -> int:
     # traceback) in Python code, held while an import or a numba kernel's callback is running
     from roughsense.io.atomic import written_mark
 
-    with SignalGuard() as guard:
-        guard.mark = written_mark()  # what this command writes: written_since(mark)
-        try:
-            return _main(argv, guard)
-        except KeyboardInterrupt as e:  # one that lands outside the command (parsing, imports)
-            return _interrupted(e, guard)
+    try:
+        with SignalGuard() as guard:
+            guard.mark = written_mark()  # what this command writes: written_since(mark)
+            try:
+                return _main(argv, guard)
+            except KeyboardInterrupt as e:  # one that lands outside the command (parsing, imports)
+                return _interrupted(e, guard)
+    finally:
+        if argv is None:  # the process's command line (the script, python -m roughsense)
+            _ignore_signals_while_exiting()
+
+
+def _ignore_signals_while_exiting() -> None:
+    """The command is over and has said what it wrote; a signal while the interpreter shuts
+    down (module teardown, atexit: tenths of a second) would otherwise kill it silently (exit
+    -15 with complete outputs and no word): it is ignored, the command's exit code stands."""
+    import signal
+
+    from roughsense.app.signals import SIGNAL_REASONS
+
+    for s in SIGNAL_REASONS:
+        with contextlib.suppress(ValueError, OSError):  # not the main thread
+            signal.signal(s, signal.SIG_IGN)
 
 
 def _main(argv: list[str] | None, guard) -> int:

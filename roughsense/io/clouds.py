@@ -89,23 +89,22 @@ def _read_ply_pcd(p: Path) -> tuple[np.ndarray, str]:
     h = read_header(p)
     if h.n_points == 0:
         raise PointCloudError(f"point cloud {p} has no points (its header declares 0)")
-    extra = 0
-    if h.fast:
-        pts, reader = read_binary_points(h), "binary"
-        extra = h.trailing
-    else:
-        if h.encoding == "ascii":
-            extra = check_ascii(h)
-        pts, reader = _read_open3d(p, h.n_points), "open3d"
+    binary = h.fast
+    # checked before any point is read: bytes past the declared points (binary), rows (ASCII)
+    extra = h.trailing if binary else check_ascii(h) if h.encoding == "ascii" else 0
     record = h.record.itemsize if h.record is not None else 1
-    if (reader == "binary" and extra >= record) or (reader != "binary" and extra > 0):
+    if (binary and extra >= record) or (not binary and extra > 0):
         # a whole point's worth (or a row) past the declared data: a header that under-claims
         # (the map would silently hold part of the cloud) or data appended to the file
-        what = f"{extra} bytes ({extra // record} points' worth)" if reader == "binary" else f"{extra} rows"
+        what = f"{extra} bytes ({extra // record} points' worth)" if binary else f"{extra} rows"
         raise InputFileError(
             f"{p}: its header declares {h.n_points} points, but the file holds {what} more after "
             "them: a header that under-claims, or data appended to the file; refused"
         )
+    if binary:
+        pts, reader = read_binary_points(h), "binary"
+    else:
+        pts, reader = _read_open3d(p, h.n_points), "open3d"
     if extra:
         unit = "bytes" if reader == "binary" else "rows"
         warnings.warn(
