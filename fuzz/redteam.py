@@ -78,6 +78,8 @@ class Case:
     skip: str = ""  #: why this case cannot run here
     driver: str | None = None  #: python source run instead of ``-m roughsense`` (argv follows)
     background: Callable[[], Callable[[], None]] | None = None  #: started with the process; returns its stop
+    duration: Callable[[], float] | None = None  #: the signal's delay is this fraction of its run time
+    signal_after: object = None  #: a threading.Event: the signal's delay counts from when it is set
     before: object = None  #: the snapshot of ``out`` before the command (set when it runs)
 
 
@@ -154,13 +156,16 @@ def execute(case: Case) -> Result:
         if case.driver
         else [sys.executable, "-m", "roughsense", *case.argv]
     )
+    delay = case.signal[1] * (case.duration() if case.duration else 1.0) if case.signal else 0.0
     t0 = time.monotonic()
     with tempfile.TemporaryFile() as fo, tempfile.TemporaryFile() as fe:
         proc = subprocess.Popen(cmd, stdout=fo, stderr=fe, env=env, cwd=ROOT, preexec_fn=_preexec(case))
         stop = case.background() if case.background else None
         try:
             if case.signal:
-                time.sleep(case.signal[1])
+                if case.signal_after is not None:
+                    case.signal_after.wait(120)
+                time.sleep(delay)
                 with contextlib.suppress(ProcessLookupError):
                     os.kill(proc.pid, getattr(signal, case.signal[0]))
             deadline = time.monotonic() + case.timeout
@@ -1119,6 +1124,30 @@ def signal_cases(f: Fixtures, rng: random.Random, n: int) -> list[Case]:
     np = f.np
     big = f._ply("big.ply", np.vstack([f.pts + (dx, 0, 0) for dx in np.arange(0, 100, 10)]))
     cases = []
+    durations: dict[str, float] = {}
+
+    def timer(kind: str, argv: list[str]) -> Callable[[], float]:
+        """The command's run time without a signal, measured once (into a scratch output)."""
+
+        def measure() -> float:
+            if kind not in durations:
+                scratch = f.d / "timing" / kind
+                if kind in ("run", "evaluate"):
+                    shutil.rmtree(scratch, ignore_errors=True)
+                    shutil.copytree(f.run_done, scratch)
+                a = [str(scratch) if x in (str(case_out(argv)),) else x for x in argv]
+                env = dict(os.environ, PYTHONPATH=str(ROOT), ROUGHSENSE_PROGRESS="0")
+                t0 = time.monotonic()
+                subprocess.run(
+                    [sys.executable, "-m", "roughsense", *a], capture_output=True, cwd=ROOT, env=env
+                )
+                durations[kind] = time.monotonic() - t0
+            return durations[kind]
+
+        return measure
+
+    def case_out(argv: list[str]) -> str:
+        return argv[argv.index("-o") + 1] if "-o" in argv else argv[1]
 
     def check_signal(case: Case, r: subprocess.CompletedProcess, kept=None) -> list[str]:
         out = case.out
@@ -1136,8 +1165,9 @@ def signal_cases(f: Fixtures, rng: random.Random, n: int) -> list[Case]:
                 bad.append("the earlier run changed and has no summary")
             else:
                 summary = json.loads(s.read_text())
-                if not summary.get("partial"):
-                    bad.append("earlier run replaced by one not flagged partial")
+                if not summary.get("partial") and "complete outputs" not in r.stderr:
+                    # a signal while writing lets the writing finish: complete, and said so
+                    bad.append("earlier run replaced by one not flagged partial, without a word")
                 bad += run_folder_problems(out)
         return bad
 
@@ -1145,32 +1175,33 @@ def signal_cases(f: Fixtures, rng: random.Random, n: int) -> list[Case]:
         sig = rng.choice(list(CODES))
         if kind == "map":
             out = f.out(f"sig_map_{k}")
-            argv, delay = ["map", str(big), "-o", str(out)], rng.uniform(0.2, 3.0)
+            argv, delay = ["map", str(big), "-o", str(out)], rng.uniform(0.03, 1.0)
             kept = None
         elif kind == "run":
             out = f.copy_run(f"sig_run_{k}")
             argv, delay = (
                 ["run", str(f.bags[rng.choice(list(f.bags))]), "-o", str(out), "--force"],
-                rng.uniform(0.2, 5.0),
+                rng.uniform(0.03, 1.0),
             )
             kept = snapshot(out)
         elif kind == "evaluate":
             out = f.copy_run(f"sig_eval_{k}")
-            argv, delay = ["evaluate", str(out)], rng.uniform(0.2, 4.0)
+            argv, delay = ["evaluate", str(out)], rng.uniform(0.03, 1.0)
             kept = snapshot(out)
         else:
             out = f.out(f"sig_export_{k}")
             argv, delay = (
                 ["export", str(f.costmap), "-f", "nav2", "-o", str(out / "m.yaml")],
-                rng.uniform(0.2, 2.0),
+                rng.uniform(0.03, 1.0),
             )
             kept = None
         return Case(
-            f"signal/{kind}_{sig}_at_{delay:.2f}s",
+            f"signal/{kind}_{sig}_at_{delay:.0%}",
             argv,
             expect=(0, CODES[sig]),
             out=out,
             signal=(sig, delay),
+            duration=timer(kind, argv),
             check=lambda c, r, kept=kept: check_signal(c, r, kept),
         )
 
@@ -1181,14 +1212,16 @@ def signal_cases(f: Fixtures, rng: random.Random, n: int) -> list[Case]:
     # SIGKILL at a random moment, then a new run into the same folder
     for k in range(max(1, n // 2)):
         out = f.copy_run(f"kill_{k}")
-        delay = rng.uniform(0.5, 5.0)
+        delay = rng.uniform(0.1, 1.0)
+        argv = ["run", str(f.bags["mcap"]), "-o", str(out), "--force"]
         cases.append(
             Case(
-                f"signal/run_SIGKILL_at_{delay:.2f}s",
-                ["run", str(f.bags["mcap"]), "-o", str(out), "--force"],
+                f"signal/run_SIGKILL_at_{delay:.0%}",
+                argv,
                 expect=(0, -9),
                 out=None,
                 signal=("SIGKILL", delay),
+                duration=timer("run", argv),
                 check=lambda c, r, out=out: (
                     [] if (out / "summary.json").is_file() else ["the earlier run is gone after SIGKILL"]
                 ),
@@ -1206,10 +1239,11 @@ def signal_cases(f: Fixtures, rng: random.Random, n: int) -> list[Case]:
         mout = f.out(f"kill_map_{k}")
         cases.append(
             Case(
-                f"signal/map_SIGKILL_at_{delay / 2:.2f}s",
+                f"signal/map_SIGKILL_at_{delay:.0%}",
                 ["map", str(big), "-o", str(mout)],
                 expect=(0, -9),
-                signal=("SIGKILL", delay / 2),
+                signal=("SIGKILL", delay),
+                duration=timer("map", ["map", str(big), "-o", str(mout)]),
                 check=lambda c, r, mout=mout: _complete_maps(mout),
             )
         )
@@ -1239,54 +1273,48 @@ def live_cases(f: Fixtures, rng: random.Random, n: int) -> list[Case]:
         from roughsense.live.player import Player, read_bag_messages
     except ImportError as e:
         return [Case("live/signal", [], skip=f"live extra not installed ({e})")]
+    import threading
+
+    os.environ["CYCLONEDDS_URI"] = loopback_config()  # this process's player and the live command
+    topics = [f.cfg.bag.imu_topic, f.cfg.bag.tf_topic, f.cfg.bag.cloud_topic, f.cfg.bag.cmd_vel_topic]
     cases = []
     for k in range(n):
         sig = rng.choice(list(CODES))
-        delay = rng.uniform(1.0, 8.0)
-        domain = str(rng.randrange(100, 200))
-        env = {"CYCLONEDDS_URI": loopback_config(), "ROS_DOMAIN_ID": domain}
+        delay = rng.uniform(0.0, 6.0)  # after the player starts (the bag plays for 6 s)
+        domain = rng.randrange(100, 200)
         out = f.out(f"live_{k}")
+        started = threading.Event()
 
-        def background(env=env):
-            old = {k: os.environ.get(k) for k in env}
-            os.environ.update(env)
-            state: dict = {}
-            import threading
-
+        def background(domain=domain, started=started):
             def play():
-                with Participant(env["CYCLONEDDS_URI"]) as dp:
+                with Participant(domain) as dp:
                     player = Player(dp, read_bag_messages(f.bags["ros2"]), cfg=f.cfg.bag)
-                    if player.wait_for_subscribers(60):
-                        state["played"] = True
+                    if player.wait_for_subscribers(90, topics=topics):
+                        started.set()
                         player.play()
 
             th = threading.Thread(target=play, daemon=True)
             th.start()
-            for key, v in old.items():
-                if v is None:
-                    os.environ.pop(key, None)
-                else:
-                    os.environ[key] = v
             return lambda: th.join(timeout=30)
 
-        def check(case: Case, r, out=out) -> list[str]:
-            if r.returncode not in CODES.values():
-                return []
+        def check(case: Case, r, out=out, started=started) -> list[str]:
+            bad = [] if started.is_set() else ["live never subscribed to the player's topics"]
             if not out.is_dir():
-                return [] if "nothing" in r.stderr else ["no outputs and no word on them"]
-            return run_folder_problems(out)
+                return bad + ([] if "nothing" in r.stderr else ["no outputs and no word on them"])
+            return bad + run_folder_problems(out)
 
         cases.append(
             Case(
-                f"signal/live_{sig}_at_{delay:.2f}s",
+                f"signal/live_{sig}_at_{delay:.2f}s_of_play",
                 ["live", "--loopback", "--no-plots", "-o", str(out)],
                 expect=(CODES[sig],),
                 out=out,
-                signal=(sig, delay + 4.0),
-                env=env,
+                signal=(sig, delay),
+                signal_after=started,
+                env={"ROS_DOMAIN_ID": str(domain)},
                 background=background,
                 check=check,
-                timeout=120,
+                timeout=150,
             )
         )
     return cases
@@ -1402,6 +1430,8 @@ def main(argv: list[str] | None = None) -> int:
         results = []
         for c in cases:
             r = execute(c)
+            r.first_line = r.first_line.replace(str(d) + "/", "")  # paths relative to the fixtures
+            r.problems = [x.replace(str(d) + "/", "") for x in r.problems]
             results.append(r)
             mark = "skip" if r.code is None else "ok" if r.ok else "FAIL"
             print(

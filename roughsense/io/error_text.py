@@ -12,6 +12,8 @@ def error_text(e: BaseException, limit: int = LIMIT, kind: bool = True) -> str:
     """``"Type: message"`` (``kind=False``: the message alone) on one line, at most ``limit``
     characters of message (cut with "...")."""
     msg = " ".join(str(e).split())
+    if isinstance(e, MemoryError) and not msg:  # a reader sized a buffer from a damaged length
+        msg = "a length read from the file asks for more memory than there is (damaged data?)"
     if len(msg) > limit:
         msg = msg[: limit - 3].rstrip() + "..."
     if not kind:
