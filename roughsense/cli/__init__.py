@@ -187,6 +187,8 @@ def main(argv: list[str] | None = None) -> int:
     # traceback) in Python code, held while an import or a numba kernel's callback is running
     from roughsense.io.atomic import written_mark
 
+    if argv is None and not isinstance(sys.stdout, _PipeSafe):  # the process's own standard output
+        sys.stdout = _PipeSafe(sys.stdout)
     try:
         with SignalGuard() as guard:
             guard.mark = written_mark()  # what this command writes: written_since(mark)
@@ -197,6 +199,41 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         if argv is None:  # the process's command line (the script, python -m roughsense)
             _ignore_signals_while_exiting()
+
+
+class _PipeSafe:
+    """Standard output that a reader may close (``roughsense map ... | head``): the command's
+    products are its files, so it goes on writing them, its lines to a closed pipe dropped (a
+    BrokenPipeError traceback otherwise, and the outputs after that line never written)."""
+
+    def __init__(self, stream):
+        self._stream = stream
+        self.broken = False
+
+    def write(self, text: str) -> int:
+        if not self.broken:
+            try:
+                return self._stream.write(text)
+            except BrokenPipeError:
+                self._drop()
+        return len(text)
+
+    def flush(self) -> None:
+        if not self.broken:
+            try:
+                self._stream.flush()
+            except BrokenPipeError:
+                self._drop()
+
+    def _drop(self) -> None:
+        self.broken = True
+        with contextlib.suppress(OSError, ValueError):  # the interpreter's last flush: to /dev/null
+            fd = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(fd, self._stream.fileno())
+            os.close(fd)
+
+    def __getattr__(self, name: str):
+        return getattr(self._stream, name)
 
 
 def _ignore_signals_while_exiting() -> None:

@@ -176,9 +176,10 @@ def _check_text_rows(p: Path, n_read: int) -> None:
             declared = int(first.split()[0])
         except (ValueError, IndexError):
             raise InputFileError(f"{p}: the first line of a .pts file must be the number of points") from None
-        if rows < declared or n_read != declared:
+        if rows != declared or n_read != declared:  # fewer rows: cut or over-claimed; more: under-claimed
+            what = "truncated or over-claimed" if rows < declared or n_read != declared else "under-claimed"
             raise InputFileError(
-                f"{p}: truncated or over-claimed .pts: its first line declares {declared} points, the file "
+                f"{p}: {what} .pts: its first line declares {declared} points, the file "
                 f"holds {rows} rows (Open3D read {n_read})"
             )
     elif n_read != rows:

@@ -153,3 +153,28 @@ def test_signal_while_the_interpreter_exits_keeps_the_exit_code(tmp_path):
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=60)
     assert r.returncode == 0, (r.returncode, r.stderr)
     assert (tmp_path / "c.yaml").is_file() and "Traceback" not in r.stderr
+
+
+def test_standard_output_closed_by_its_reader(tmp_path):
+    """``roughsense map ... | head -1``: a BrokenPipeError traceback at the first line printed
+    after the pipe closed, and the outputs after it never written. Now every output is written."""
+    cloud = write_cloud(tmp_path / "m.ply", noisy_plane(20, 3.0, 0.01, seed=4))
+    out = tmp_path / "out"
+    env = dict(os.environ, PYTHONPATH=str(ROOT), ROUGHSENSE_PROGRESS="0")
+    p = subprocess.Popen(
+        [sys.executable, "-m", "roughsense", "map", str(cloud), "-o", str(out)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        env=env,
+        cwd=ROOT,
+    )
+    p.stdout.close()  # type: ignore[union-attr]  # the reader is gone before the first line
+    err = p.stderr.read().decode()  # type: ignore[union-attr]
+    assert p.wait(timeout=120) == 0, err
+    assert "Traceback" not in err and "BrokenPipe" not in err
+    assert sorted(x.name for x in out.iterdir()) == [
+        "config.yaml",
+        "m_costmap.npz",
+        "m_v_pc.ply",
+        "m_v_pc.png",
+    ]

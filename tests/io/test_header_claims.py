@@ -148,3 +148,10 @@ def test_laz_variable_chunks_read_and_huge_count_refused(tmp_path):
             read_las(bad)
         assert f"{n} points declared, but its chunk table lists {N} points" in str(e.value)
         assert str(bad) in str(e.value)
+
+
+def test_pts_first_line_under_claiming_is_refused(tmp_path):
+    pts = _pts(7)
+    p = tmp_path / "m.pts"
+    p.write_text(f"{N - 50}\n" + "".join(f"{x:.5f} {y:.5f} {z:.5f}\n" for x, y, z in pts))
+    _refused(p, f"under-claimed .pts: its first line declares {N - 50} points, the file holds {N} rows")
