@@ -79,6 +79,7 @@ class Case:
     driver: str | None = None  #: python source run instead of ``-m roughsense`` (argv follows)
     background: Callable[[], Callable[[], None]] | None = None  #: started with the process; returns its stop
     duration: Callable[[], float] | None = None  #: the signal's delay is this fraction of its run time
+    close_stdout: bool = False  #: its standard output a pipe closed at once
     signal_after: object = None  #: a threading.Event: the signal's delay counts from when it is set
     before: object = None  #: the snapshot of ``out`` before the command (set when it runs)
 
@@ -159,7 +160,16 @@ def execute(case: Case) -> Result:
     delay = case.signal[1] * (case.duration() if case.duration else 1.0) if case.signal else 0.0
     t0 = time.monotonic()
     with tempfile.TemporaryFile() as fo, tempfile.TemporaryFile() as fe:
-        proc = subprocess.Popen(cmd, stdout=fo, stderr=fe, env=env, cwd=ROOT, preexec_fn=_preexec(case))
+        proc = subprocess.Popen(
+            cmd,
+            stdout=subprocess.PIPE if case.close_stdout else fo,
+            stderr=fe,
+            env=env,
+            cwd=ROOT,
+            preexec_fn=_preexec(case),
+        )
+        if case.close_stdout:  # `roughsense ... | head`: the reader gone before the first line
+            proc.stdout.close()  # type: ignore[union-attr]
         stop = case.background() if case.background else None
         try:
             if case.signal:
@@ -400,6 +410,23 @@ def cloud_cases(f: Fixtures) -> list[Case]:
             f"POINTS {n}\n".encode(), b"POINTS 2147483648\n"
         ),
         ".pcd",
+    )
+    rows = "".join(f"{x:.5f} {y:.5f} {z:.5f}\n" for x, y, z in f.pts)
+    bad_map("pts_under_claim", f"{n // 2}\n" + rows, ".pts")
+    bad_map("pts_over_claim", f"{2 * n}\n" + rows, ".pts")
+    out = f.out("pipe")
+    cases.append(
+        Case(
+            "map/stdout_closed_by_its_reader",
+            ["map", str(f.ply), "-o", str(out)],
+            expect=(0,),
+            close_stdout=True,
+            check=lambda c, r, out=out: (
+                []
+                if len(list(out.glob("map_*"))) == 3 and (out / "config.yaml").is_file()
+                else ["outputs missing"]
+            ),
+        )
     )
     # .npy
     p = f.d / "clouds" / "strings.npy"
