@@ -187,7 +187,8 @@ class CellCloud:
         o = (og.index0[0], og.index0[1], og.nx, og.ny)
         n = (ng.index0[0], ng.index0[1], ng.nx, ng.ny)
         lin = np.empty(pts.shape[0] - L, np.int32 if ng.size < 2**31 - 1 else np.int64)
-        out, starts, src, changed = rebin_prefix(prev.points, prev.starts, prev.src, o, L, pts, res, n, lin)
+        sub = np.ascontiguousarray(pts[L:])
+        out, starts, src, changed = rebin_prefix(prev.points, prev.starts, prev.src, o, L, sub, res, n, lin)
         self = cls.__new__(cls)
         self.resolution, self.frame, self.geometry = res, prev.frame, ng
         self.points, self.starts, self.src = out, starts, src

@@ -150,40 +150,53 @@ def bin_points_src(pts, res, kx0, ky0, nx, ny, lin):
 
 
 @njit(cache=True, nogil=True)
-def rebin_prefix(opts, ostarts, osrc, og, L, pts, res, ng, lin):
-    """The stable counting sort of ``pts`` over the rectangle ``ng = (kx0, ky0, nx, ny)`` from the
-    sort of a previous cloud (``opts``, ``ostarts``, ``osrc`` over ``og``) whose first ``L``
-    points equal those of ``pts``: a cell holds its points in file order, so its first points are
-    the previous cloud's points of index < L (copied as runs), followed by the new points of
-    index >= L (binned). ``lin``: scratch of ``n - L`` integers. Returns (sorted points, starts,
-    src, changed: the cells of ``ng`` whose points differ from the previous cloud's)."""
-    n = pts.shape[0]
+def _first_at_least(a, b, e, L):
+    """The first index in [b, e) with ``a[k] >= L`` (``a`` increasing there), else e."""
+    lo = b
+    hi = e
+    while lo < hi:
+        mid = (lo + hi) >> 1
+        if a[mid] < L:
+            lo = mid + 1
+        else:
+            hi = mid
+    return lo
+
+
+@njit(cache=True, nogil=True)
+def rebin_prefix(opts, ostarts, osrc, og, L, sub, res, ng, lin):
+    """The stable counting sort, over the rectangle ``ng = (kx0, ky0, nx, ny)``, of a cloud whose
+    first ``L`` points are those of a previous cloud (sorted as ``opts``, ``ostarts``, ``osrc``
+    over ``og``) and whose other points are ``sub`` (C-contiguous): a cell holds its points in
+    file order, so its first points are the previous cloud's points of index < L (copied as
+    runs), followed by its points of ``sub`` (binned). ``lin``: scratch of ``len(sub)`` integers.
+    Returns (sorted points, starts, src, changed: the cells of ``ng`` whose points differ from
+    the previous cloud's)."""
+    ns = sub.shape[0]
+    n = L + ns
     okx0, oky0, onx, ony = og
     nkx0, nky0, nnx, nny = ng
     ncell = nnx * nny
-    sub = pts[L:]
     if math.frexp(res)[0] == 0.5:
         _cell_ids_scaled(sub, 1.0 / res, nkx0, nky0, nnx, lin)
     else:
         _cell_ids(sub, res, nkx0, nky0, nnx, lin)
     cnt = np.zeros(ncell + 1, np.int64)
     changed = np.zeros(ncell, np.bool_)
-    for i in range(n - L):
+    for i in range(ns):
         cnt[lin[i] + 1] += 1
         changed[lin[i]] = True
     pre = np.zeros(ncell, np.int64)  # prefix points of each new cell
     for r in range(ony):
+        row = oky0 + r - nky0
         for q in range(onx):
             oc = r * onx + q
             b = ostarts[oc]
             e = ostarts[oc + 1]
             if e == b:
                 continue
-            k = b
-            while k < e and osrc[k] < L:
-                k += 1
+            k = _first_at_least(osrc, b, e, L)
             col = okx0 + q - nkx0
-            row = oky0 + r - nky0
             if 0 <= col < nnx and 0 <= row < nny:
                 c = row * nnx + col
                 pre[c] = k - b
@@ -195,11 +208,15 @@ def rebin_prefix(opts, ostarts, osrc, og, L, pts, res, ng, lin):
     out = np.empty((n, 3))
     src = np.empty(n, np.int32)
     pos = cnt[:-1].copy()
+    of = opts.reshape(-1)
+    nf = out.reshape(-1)
     for r in range(ony):
+        row = oky0 + r - nky0
+        if not 0 <= row < nny:
+            continue
         for q in range(onx):
             col = okx0 + q - nkx0
-            row = oky0 + r - nky0
-            if not (0 <= col < nnx and 0 <= row < nny):
+            if not 0 <= col < nnx:
                 continue
             c = row * nnx + col
             m = pre[c]
@@ -207,13 +224,10 @@ def rebin_prefix(opts, ostarts, osrc, og, L, pts, res, ng, lin):
                 continue
             b = ostarts[r * onx + q]
             j = pos[c]
-            for t in range(m):
-                out[j + t, 0] = opts[b + t, 0]
-                out[j + t, 1] = opts[b + t, 1]
-                out[j + t, 2] = opts[b + t, 2]
-                src[j + t] = osrc[b + t]
+            nf[3 * j : 3 * (j + m)] = of[3 * b : 3 * (b + m)]
+            src[j : j + m] = osrc[b : b + m]
             pos[c] = j + m
-    for i in range(n - L):
+    for i in range(ns):
         c = lin[i]
         j = pos[c]
         out[j, 0] = sub[i, 0]
