@@ -29,12 +29,20 @@ def write_concurrently(writers: Sequence[Callable[[], Path]]) -> list[Path]:
     ]
     for t in threads:
         t.start()
+    interrupted: BaseException | None = None
     try:
         if writers:
             call(len(writers) - 1)
-    finally:
-        for t in threads:
-            t.join()
+    except BaseException as e:  # noqa: BLE001 - a signal's exception: raised once all are done
+        interrupted = e
+    for t in threads:  # every writer finishes its file (also when a signal lands in a join)
+        while t.is_alive():
+            try:
+                t.join()
+            except BaseException as e:  # noqa: BLE001 - as above
+                interrupted = interrupted or e
+    if interrupted is not None:
+        raise interrupted
     for e in errors:
         if e is not None:
             raise e

@@ -160,6 +160,9 @@ class RunResult:
             names = [p.name for p in self._write_into(stage, plots)]
             commit_folder(stage, out)
         except BaseException:
+            from roughsense.app import figure_process
+
+            figure_process.stop()  # a figure process still drawing into the staging folder
             shutil.rmtree(stage, ignore_errors=True)
             raise
         self.written = [out / n for n in names]
@@ -167,17 +170,8 @@ class RunResult:
 
     def _write_into(self, out: Path, plots: bool) -> list[Path]:
         w: list[Path] = []
-        w.append(save_config(self.cfg, out / rf.CONFIG))
-        w.append(self._log_csv("updates", out / rf.UPDATES))
-        w.append(self._log_csv("predictions", out / rf.PREDICTIONS))
-        w.append(_csv(self.trajectory, out / rf.TRAJECTORY))
-        w.append(_csv(self.timing, out / rf.TIMING))
-        if self.estimator.sparse:  # block-sparse: the tiles folder the map command writes
-            from roughsense.app.sparse_run import write_sparse_map
-
-            meta = {"source": self.source, "partial": self.partial, "alpha": self.estimator.rls.alpha}
-            w.extend(write_sparse_map(self, out, plots, {**meta, "beta": self.estimator.rls.beta}))
-        elif (cm := self.costmap.cropped_to_known()).geometry.size:  # the known area + 1 m
+        cm = self.costmap.cropped_to_known()  # the known area + 1 m, not the map's growth padding
+        if cm.geometry.size:
             cm.meta.update(
                 {
                     "source": self.source,
@@ -186,33 +180,55 @@ class RunResult:
                     "beta": self.estimator.rls.beta,
                 }
             )
+        figures = self._figure_jobs(cm, out) if plots and cm.geometry.size and not self.imu_only else []
+        from roughsense.app import figure_process
+
+        fp = figure_process.current() if figures else None
+        pending = fp.submit(figures) if fp is not None else None  # drawn meanwhile by a second process
+        w.append(save_config(self.cfg, out / rf.CONFIG))
+        w.append(self._log_csv("updates", out / rf.UPDATES))
+        w.append(self._log_csv("predictions", out / rf.PREDICTIONS))
+        w.append(_csv(self.trajectory, out / rf.TRAJECTORY))
+        w.append(_csv(self.timing, out / rf.TIMING))
+        if cm.geometry.size:
             w.append(save_costmap(cm, out / rf.COSTMAP))
             w.append(_csv(self.cells, out / rf.CELLS))
             if plots and self.imu_only:
                 w.extend(self._write_imu_only_plots(out))
             elif plots:
                 from roughsense.io.costmap_ply import write_costmap_ply
-                from roughsense.viz.correction import plot_correction
-                from roughsense.viz.maps import plot_rls, plot_run_maps
 
-                traj = self.trajectory[["x", "y"]].to_numpy()
-                w.append(plot_run_maps(cm, traj, out / rf.MAPS_PNG, partial=self.partial))
-                rls = self.estimator.rls
-                w.append(
-                    plot_correction(
-                        cm, rls.alpha, rls.beta, traj, out / rf.CORRECTION_PNG, partial=self.partial
-                    )
-                )
-                if len(self.estimator.updates):
-                    w.append(plot_rls(self.updates, out / rf.RLS_PNG))
+                ply: Path | None = None
                 try:
-                    w.append(write_costmap_ply(cm, out / rf.COSTMAP_PLY, "v_corrected"))
+                    ply = write_costmap_ply(cm, out / rf.COSTMAP_PLY, "v_corrected")
                 except Exception as e:  # noqa: BLE001 - a map with no heights yet: keep the others
                     self.problems.append(f"{rf.COSTMAP_PLY} not written: {e}")
+                drawn = pending.result() if pending is not None else [None] * len(figures)
+                for (name, args, kwargs), path in zip(figures, drawn, strict=True):
+                    w.append(path if path is not None else _draw(name, args, kwargs))
+                if ply is not None:
+                    w.append(ply)
         summary = self.summary()
         summary["files"] = sorted({p.name for p in w} | {rf.SUMMARY})
         w.append(atomic_write_text(out / rf.SUMMARY, json.dumps(summary, indent=2)))
         return w
+
+    def _figure_jobs(self, cm: CostMap, out: Path) -> list[tuple[str, tuple, dict]]:
+        """The run's figures as (name, args, kwargs) jobs (:func:`_draw`): maps.png, correction.png
+        and (with an update) rls.png."""
+        traj = self.trajectory[["x", "y"]].to_numpy()
+        rls = self.estimator.rls
+        jobs: list[tuple[str, tuple, dict]] = [
+            ("run_maps", (cm, traj, out / rf.MAPS_PNG), {"partial": self.partial}),
+            (
+                "correction",
+                (cm, rls.alpha, rls.beta, traj, out / rf.CORRECTION_PNG),
+                {"partial": self.partial},
+            ),
+        ]
+        if len(self.estimator.updates):
+            jobs.append(("rls", (self.updates, out / rf.RLS_PNG), {}))
+        return jobs
 
     def written_path(self, name: str) -> Path:
         """The path of output ``name`` written by the last :meth:`write`."""
@@ -242,6 +258,15 @@ class RunResult:
         except Exception as e:  # noqa: BLE001 - a run without an observed cell: keep the others
             self.problems.append(f"costmap_v_imu.ply not written: {e}")
         return w
+
+
+def _draw(name: str, args: tuple, kwargs: dict) -> Path:
+    """Draw the figure job ``name`` in this process (the table of roughsense.viz.figure_worker)."""
+    from roughsense.viz.correction import plot_correction
+    from roughsense.viz.maps import plot_rls, plot_run_maps
+
+    writers = {"run_maps": plot_run_maps, "correction": plot_correction, "rls": plot_rls}
+    return writers[name](*args, **kwargs)
 
 
 def _heights_from_path(cm: CostMap, trajectory) -> None:

@@ -47,10 +47,14 @@ def run(args) -> int:
     # SIGINT / SIGTERM / SIGHUP only set a flag from here on (never an exception inside compiled
     # code): the replay stops at the next record, the outputs of what was processed are written,
     # and RunInterrupted carries the exit code (130 / 143 / 129) to roughsense.cli.main
+    from roughsense.app import figure_process
+
     with StopSignals() as signals:
-        warm_kernels()
-        snap = compile_log().snapshot()
+        # a second process imports matplotlib during the replay and draws the figures after it
+        figure_process.start(args.bag)
         try:
+            warm_kernels()
+            snap = compile_log().snapshot()
             res = run_bag(
                 args.bag, cfg, outdir=args.output, engine=args.engine, force=args.force, signals=signals
             )
@@ -62,6 +66,8 @@ def run(args) -> int:
             if e.result is not None:
                 print_report(e.result, args.output)
             raise
+        finally:
+            figure_process.stop()
     print_report(res, args.output)
     seconds, count = compile_log().since(snap)
     if count:  # a code path the warm-up does not take (e.g. another engine)
