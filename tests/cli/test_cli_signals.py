@@ -312,10 +312,18 @@ def test_map_signal_while_writing_names_the_complete_files(cloud, tmp_path):
     r = _any("written", "SIGHUP", 2, "map", str(cloud), "-o", str(out))
     _clean(r)
     assert r.returncode == 129
-    assert "2 file(s) written, each complete" in r.stderr
-    assert sorted(p.name for p in out.iterdir()) == ["config.yaml", "site_costmap.npz"]  # no temp file
-    with np.load(out / "site_costmap.npz") as z:  # complete: every layer loads
-        assert all(z[k].size for k in z.files)
+    # the outputs are written concurrently (app/concurrent_writes): the signal after the second
+    # one lets those under way finish, and the message names exactly the files there (no temp file)
+    import re
+
+    m = re.search(r"(\d) file\(s\) written, each complete \((.*)\), the others not written", r.stderr)
+    assert m and int(m.group(1)) >= 2, r.stderr
+    named = sorted(Path(f).name for f in m.group(2).split(", "))
+    assert sorted(p.name for p in out.iterdir()) == named
+    assert set(named) <= {"config.yaml", "site_costmap.npz", "site_v_pc.ply", "site_v_pc.png"}
+    if "site_costmap.npz" in named:
+        with np.load(out / "site_costmap.npz") as z:  # complete: every layer loads
+            assert all(z[k].size for k in z.files)
 
 
 @pytest.fixture(scope="module")
@@ -439,10 +447,14 @@ def test_sigkill_while_writing_a_map(cloud, tmp_path):
             p.kill()
     names = sorted(q.name for q in out.iterdir())
     temps = [n for n in names if n.startswith(".")]
-    assert [n for n in names if not n.startswith(".")] == ["site_costmap.npz"]  # the first, complete
-    assert temps == [Path(line[1]).name] and f".tmp-{p.pid}-" in temps[0]
-    with np.load(out / "site_costmap.npz") as z:
-        assert all(z[k].size for k in z.files)
+    done = [n for n in names if not n.startswith(".")]
+    # the outputs are written concurrently (app/concurrent_writes): the one held is a temporary
+    # file, others may be complete or temporary too (all the killed process's, removed below)
+    assert Path(line[1]).name in temps and all(f".tmp-{p.pid}-" in t for t in temps)
+    assert set(done) <= {"config.yaml", "site_costmap.npz", "site_v_pc.ply", "site_v_pc.png"}
+    if "site_costmap.npz" in done:
+        with np.load(out / "site_costmap.npz") as z:
+            assert all(z[k].size for k in z.files)
     assert main(["map", str(cloud), "-o", str(out), "-q"]) == 0
     names = sorted(q.name for q in out.iterdir())
     assert not [n for n in names if n.startswith(".")]  # the killed one's temporary file removed
