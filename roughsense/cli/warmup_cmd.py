@@ -114,6 +114,9 @@ def _run_work() -> None:
         if abs(t - 6.0) < 0.05:
             est.feed(CloudMap(t, pts[: len(pts) * 3 // 4]))  # a new map: re-ingest, cache carried over
     est.timing_table()
+    from roughsense.core.kernels.binning import xy_extent
+
+    xy_extent(pts)  # the bag replay's extent check of each cloud
     # the observation of a cell (the drive above leaves no cell with a complete IMU window, so a
     # real run's first observation compiled it: issue 15 item 3)
     from roughsense.core.vibration import observe_cell
