@@ -236,3 +236,10 @@ def rebin_prefix(opts, ostarts, osrc, og, L, sub, res, ng, lin):
         src[j] = L + i
         pos[c] = j + 1
     return out, cnt, src, changed
+
+
+@njit(cache=True, nogil=True)
+def xy_extent(pts):
+    """(x_min, y_min, x_max, y_max, any non-finite coordinate) of C-contiguous (n >= 1, 3) points
+    in one pass (the extremes only valid when every value is finite)."""
+    return _extent(pts, pts.view(np.uint64))

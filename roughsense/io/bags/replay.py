@@ -328,9 +328,15 @@ class Replay:
     def _near(self, rec: CloudMap) -> CloudMap:
         """``rec`` without the points farther than ``bag.max_extent`` (x, y) from its median,
         counted in the report (non-finite points are dropped by the decoder already)."""
-        xy = rec.points[:, :2]
-        x, y = rec.points[:, 0], rec.points[:, 1]  # column by column: 10x faster than axis=0
-        if max(float(x.max() - x.min()), float(y.max() - y.min())) <= self.cfg.max_extent:
+        from roughsense.core.kernels.binning import xy_extent
+
+        pts = rec.points
+        xy = pts[:, :2]
+        if pts.dtype == np.float64 and pts.flags.c_contiguous and pts.ndim == 2 and pts.shape[1] == 3:
+            x0, y0, x1, y1, bad = xy_extent(pts)  # one pass (the decoder's points are finite)
+        else:
+            x0, y0, x1, y1, bad = pts[:, 0].min(), pts[:, 1].min(), pts[:, 0].max(), pts[:, 1].max(), True
+        if not bad and max(float(x1 - x0), float(y1 - y0)) <= self.cfg.max_extent:
             # the median lies in [lo, hi]: no point is farther from it than the cloud's extent
             # (rounding is monotonic, so the computed distances are no larger either)
             return rec
