@@ -937,6 +937,52 @@ def value_cases(f: Fixtures) -> list[Case]:
             out=afile,
         )
     )
+    # option values out of range
+    for opts in (["--bands", "nan", "3"], ["--bands", "5", "2"], ["--max-shift", "0"]):
+        cases.append(
+            Case(
+                f"evaluate/{' '.join(opts)}",
+                ["evaluate", str(f.run_done), *opts],
+                names=(opts[0],),
+                out=f.run_done,
+            )
+        )
+    for opts in (["--percentile", "nan"], ["--percentile", "200"]):
+        cases.append(
+            Case(
+                f"calibrate/{' '.join(opts)}",
+                ["calibrate", str(f.run_done), *opts],
+                names=(opts[0][2:],),
+                out=f.run_done,
+            )
+        )
+    for opts in (["--margin", "nan"], ["--max-cost", "1e300"], ["--filter", "keepout", "--threshold", "nan"]):
+        o = f.out("exp_opts")
+        cases.append(
+            Case(
+                f"export/{' '.join(opts)}",
+                ["export", str(f.costmap), "-f", "nav2", "-o", str(o / "m.yaml"), *opts],
+                out=o,
+            )
+        )
+    for opts in (["--tile-size", "nan"], ["--workers", "0", "--tile-size", "10"]):
+        o = f.out("map_opts")
+        cases.append(
+            Case(f"map/{' '.join(opts)}", ["map", str(f.ply), "-o", str(o), *opts], names=(opts[0],), out=o)
+        )
+    for v in ("nan", "-1", "inf"):
+        o = f.out("imu_speed")
+        cases.append(
+            Case(
+                f"imu/--constant-speed {v}",
+                ["imu", str(f.imu_csv), "--constant-speed", v, "-o", str(o)],
+                names=("constant speed",),
+                out=o,
+            )
+        )
+    cases.append(
+        Case("info/--csv DIR", ["info", str(f.bags["ros1"]), "--csv", str(adir)], names=("--csv",), out=adir)
+    )
     # evaluate / export of things that are not a (complete) run folder
     notrun = f.d / "targets" / "not_a_run"
     notrun.mkdir(parents=True, exist_ok=True)

@@ -211,11 +211,8 @@ def map_tiled(
     Writes ``outdir/<stem>_costmap.tiles`` (the tiled cost map); returns the merged map in
     ``result.costmap`` when ``merge`` (default: the map has at most ``merge_max_cells`` cells).
     ``client`` / ``workers`` / ``scheduler``: :func:`roughsense.app.cluster.cluster_client`."""
-    from roughsense.app.cluster import cluster_client
-    from roughsense.app.progress import bar
     from roughsense.io import runfolder as rf
     from roughsense.io.chunked import chunked_cloud
-    from roughsense.io.costmap_tiles import tile_geometry, write_index
 
     cfg = cfg or Config()
     t0 = time.perf_counter()
@@ -236,10 +233,65 @@ def map_tiled(
             stacklevel=2,
         )
     out = Path(outdir)
-    tiles_dir = out / rf.map_tiles(Path(source).stem)
+    final = out / rf.map_tiles(Path(source).stem)
+    # the tiles are written into a hidden staging folder beside it, put in place of an earlier
+    # tiled map only once complete: a failed or interrupted run leaves the earlier one as it was
+    from roughsense.io.atomic import commit_folder, make_staging
+
+    tiles_dir = make_staging(final)
+    try:
+        res = _map_tiles(
+            src,
+            name,
+            tiles_dir,
+            cfg,
+            T,
+            res_m,
+            engine,
+            chunk_points,
+            client,
+            workers,
+            scheduler,
+            keep_parts,
+            progress,
+            t0,
+        )
+        commit_folder(tiles_dir, final)
+    except BaseException:
+        shutil.rmtree(tiles_dir, ignore_errors=True)
+        raise
+    res.tiles_path = final
+    if merge or (merge is None and res.geometry.size <= merge_max_cells):
+        from roughsense.io.costmap_tiles import TiledCostMap
+
+        res.costmap = TiledCostMap(final).read()
+    res.seconds = time.perf_counter() - t0
+    res.timing["merge"] = time.perf_counter() - t0 - res.timing["route"] - res.timing["fit"]
+    return res
+
+
+def _map_tiles(
+    src,
+    name,
+    tiles_dir,
+    cfg,
+    T,
+    res_m,
+    engine,
+    chunk_points,
+    client,
+    workers,
+    scheduler,
+    keep_parts,
+    progress,
+    t0,
+):
+    """Route, fit and index the tiles into ``tiles_dir`` (the staging folder of map_tiled)."""
+    from roughsense.app.cluster import cluster_client
+    from roughsense.app.progress import bar
+    from roughsense.io.costmap_tiles import tile_geometry, write_index
+
     parts = tiles_dir / ".parts"
-    if tiles_dir.exists():
-        shutil.rmtree(tiles_dir)
     parts.mkdir(parents=True)
     ranges = src.ranges(chunk_points)
     routed: list[dict] = []
@@ -358,12 +410,7 @@ def map_tiled(
     res = TiledMapResult(
         tiles_dir, whole, T, n_points, n_dropped, stats, 0.0, name, table, meta=meta, reader=src.reader
     )
-    if merge or (merge is None and whole.size <= merge_max_cells):
-        from roughsense.io.costmap_tiles import TiledCostMap
-
-        res.costmap = TiledCostMap(tiles_dir).read()
-    res.seconds = time.perf_counter() - t0
-    res.timing = {"route": t_route - t0, "fit": t_fit - t_route, "merge": time.perf_counter() - t_fit}
+    res.timing = {"route": t_route - t0, "fit": t_fit - t_route}
     return res
 
 

@@ -27,8 +27,24 @@ def add_arguments(p):
 
 
 def run(args) -> int:
+    check_options(args.max_shift, args.bands)
     report_evaluation(args.outdir, args.max_shift, args.bands, args.output)
     return 0
+
+
+def check_options(max_shift, bands) -> None:
+    """--max-shift a whole number of cells >= 1; --bands two finite limits, 0 < S1 < S2 (a NaN
+    limit was a ValueError traceback, inverted or negative ones gave empty bands)."""
+    import math
+
+    from roughsense.errors import ConfigError
+
+    if max_shift is not None and max_shift < 1:
+        raise ConfigError(f"--max-shift {max_shift}: expected a number of cells >= 1")
+    if bands is not None:
+        s1, s2 = bands
+        if not (math.isfinite(s1) and math.isfinite(s2) and 0 < s1 < s2):
+            raise ConfigError(f"--bands {s1:g} {s2:g}: expected two finite shifts in cells, 0 < S1 < S2")
 
 
 def report_evaluation(outdir, max_shift=None, bands=None, output=None):

@@ -24,6 +24,10 @@ def add_arguments(p):
 def run(args) -> int:
     from roughsense.io.bags import bag_info
 
+    if args.csv:  # a folder or a file's subfolder named: one line before the bag is read
+        from roughsense.io.atomic import check_file_target
+
+        check_file_target(args.csv, "--csv")
     info = bag_info(args.bag)
     print(info.to_text())
     if args.csv:

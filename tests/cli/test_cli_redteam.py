@@ -178,3 +178,22 @@ def test_standard_output_closed_by_its_reader(tmp_path):
         "m_v_pc.ply",
         "m_v_pc.png",
     ]
+
+
+@pytest.mark.parametrize(
+    "opts,words",
+    [
+        (["--bands", "nan", "3"], "--bands nan 3: expected two finite shifts in cells, 0 < S1 < S2"),
+        (["--bands", "5", "2"], "--bands 5 2: expected"),
+        (["--bands", "-1", "2"], "--bands -1 2: expected"),
+        (["--max-shift", "0"], "--max-shift 0: expected a number of cells >= 1"),
+    ],
+)
+def test_evaluate_options_checked_first(tmp_path, capsys, opts, words):
+    assert main(["evaluate", str(tmp_path), *opts]) == 2  # before the folder is read
+    assert words in _one_line(capsys.readouterr().err)
+
+
+def test_info_csv_naming_a_folder_is_refused_before_the_bag_is_read(tmp_path, capsys):
+    assert main(["info", str(tmp_path / "none.bag"), "--csv", str(tmp_path)]) == 2
+    assert f"--csv {tmp_path}: is a folder" in _one_line(capsys.readouterr().err)
