@@ -22,6 +22,7 @@ import contextlib
 import os
 import time
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -34,6 +35,9 @@ from roughsense.core.grid import GridGeometry, cell_keys
 from roughsense.core.kernels.binning import key_bounds
 from roughsense.core.roughness import RoughnessResult, compute_roughness
 from roughsense.errors import PointCloudError
+
+if TYPE_CHECKING:
+    from roughsense.io.clouds import CloudFile
 
 
 @dataclass
@@ -68,19 +72,24 @@ class MapResult:
 
 
 def map_cloud(
-    source: str | os.PathLike | np.ndarray,
+    source: str | os.PathLike | np.ndarray | CloudFile,
     cfg: Config | None = None,
     pose: tuple | None = None,
     engine: str | None = None,
     progress: bool | None = None,
+    started: float | None = None,
 ) -> MapResult:
-    """V_pc cost map of a cloud file or an (n, 3) array: whole map, or the window around ``pose``.
-    ``progress``: a bar over the plane fits on stderr (None: when stderr is a terminal)."""
-    from roughsense.io.clouds import read_cloud
+    """V_pc cost map of a cloud file (a path, or a :class:`~roughsense.io.clouds.CloudFile` read
+    already) or an (n, 3) array: whole map, or the window around ``pose``. ``progress``: a bar
+    over the plane fits on stderr (None: when stderr is a terminal); ``started``: the
+    ``time.perf_counter()`` the result's seconds count from (default: now)."""
+    from roughsense.io.clouds import CloudFile, read_cloud
 
     cfg = cfg or Config()
-    t0 = time.perf_counter()
-    if isinstance(source, np.ndarray):
+    t0 = time.perf_counter() if started is None else started
+    if isinstance(source, CloudFile):
+        pts, dropped, name = source.points, source.n_dropped, str(source.path)
+    elif isinstance(source, np.ndarray):
         pts = np.asarray(source, dtype=np.float64)
         ok = np.isfinite(pts).all(axis=1)
         dropped, pts, name = int((~ok).sum()), pts[ok], "<array>"

@@ -94,21 +94,50 @@ def run(args) -> int:
         from roughsense.cli.map_tiled import run_tiled
 
         return run_tiled(args)
-    from roughsense.app.tiles import map_cloud_file as map_cloud  # map_cloud, LAS / LAZ included
+    import time
+
+    from roughsense.io.las import LAS_SUFFIXES
+
+    t0 = time.perf_counter()
+    las = Path(args.map).suffix.lower() in LAS_SUFFIXES
+    preload = None
+    if not las:  # numba's start-up on a thread while the cloud is read (app/kernel_preload)
+        from roughsense.app.kernel_preload import KernelPreload
+
+        preload = KernelPreload()
     from roughsense.config import load_config
+
+    try:
+        cfg = load_config(args.config)
+        out = Path(args.output)
+        from roughsense.viz import raster_map
+
+        if not raster_map.may_draw(args.layer):  # the figure needs matplotlib: imported on a thread
+            from roughsense.viz.figures import preload as preload_matplotlib  # while the kernels fit
+
+            preload_matplotlib()
+        if not las:
+            from roughsense.io.clouds import read_cloud
+
+            cloud = read_cloud(args.map)
+    except BaseException:  # the reading's error is the one reported; the thread is let finish
+        if preload is not None:
+            preload.wait(quiet=True)
+        raise
+    snap = preload.wait() if preload is not None else None
     from roughsense.core.kernels.compile import compile_log
 
-    cfg = load_config(args.config)
-    out = Path(args.output)
     log = compile_log()
-    snap = log.snapshot()
-    from roughsense.viz import raster_map
+    if las:  # LAS / LAZ: read whole by roughsense.io.las
+        from roughsense.app.tiles import map_cloud_file
 
-    if not raster_map.may_draw(args.layer):  # the figure needs matplotlib: imported on a thread
-        from roughsense.viz.figures import preload  # while the kernels (GIL released) fit the map
+        snap = log.snapshot()
+        res = map_cloud_file(args.map, cfg, pose=args.pose, engine=args.engine)
+    else:
+        from roughsense.app.mapping import map_cloud
 
-        preload()
-    res = map_cloud(args.map, cfg, pose=args.pose, engine=args.engine)
+        res = map_cloud(cloud, cfg, pose=args.pose, engine=args.engine, started=t0)
+    assert snap is not None
     compiled, n_compiled = log.since(snap)
     from roughsense.app.concurrent_writes import write_concurrently
     from roughsense.io import runfolder as rf
