@@ -124,6 +124,8 @@ correction:  # Which correction is published as V_corrected, and the parts of th
   share: 0.0  # [-] self-check: fixed share of the exponential weights (each observation returns this fraction of the mix to the prior), so that V_pc is back within a few observations when the terrain changes under a model that led (0: plain exponential weights)
   interval_rate: 0.05  # [-] intervals: step of the quantile levels of v_std / v_hw95 per scoring observation (adaptive conformal inference: up after a miss, down after a cover, so that the coverage stays nominal while the errors drift); 0: fixed 68.27 % / 95 % levels
   significance: 0.0  # [sigma] self-check: a model replaces V_pc alone only where its paired error difference to V_pc is below zero by this many standard errors (0: no test)
+  early_z: 0.0  # [sigma] self-check: before min_scored, a band may already publish the models whose paired error difference to V_pc is below zero by this many standard errors after at least early_min observations (0: V_pc alone until min_scored)
+  early_min: 5.0  # [observations] self-check: observations before early_z may let a model in
   margin: 0.0  # [-] self-check: a model replaces V_pc alone only if its error is lower by this fraction
   blend: true  # [-] self-check: exponential-weights blend of the models instead of the single best
   blend_rate: 4.0  # [1/(error*observation)] self-check: exponential weights: each observation that scores a band lowers a model's log-weight by rate * (its mean error - that of V_pc)

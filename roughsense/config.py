@@ -593,6 +593,17 @@ class CorrectionConfig:
         "below zero by this many standard errors (0: no test)",
         non_negative,
     )
+    early_z: float = setting(
+        0.0,
+        "sigma",
+        "self-check: before min_scored, a band may already publish the models whose paired error "
+        "difference to V_pc is below zero by this many standard errors after at least "
+        "early_min observations (0: V_pc alone until min_scored)",
+        non_negative,
+    )
+    early_min: float = setting(
+        5.0, "observations", "self-check: observations before early_z may let a model in", non_negative
+    )
     margin: float = setting(
         0.0,
         "-",

@@ -168,8 +168,10 @@ def test_hindsight_affine_error_is_zero_for_an_affine_relation():
 
 
 def test_selfcheck_interval_calibration_is_the_68th_percentile_of_standardised_errors():
-    """calibration() is the square of the 68.27th percentile of |e| / sigma per band and model:
-    ± sqrt(cal) sigma then holds 68 % of the scored errors, whatever their distribution."""
+    """calibration() is the square of a percentile of |e| / sigma per band and model: the
+    68.27th raised by split conformal's finite-sample factor (1 + 1/N), N the (discounted)
+    observations that scored the band; ± sqrt(cal) sigma then holds at least 68 % of the scored
+    errors, whatever their distribution."""
     rng = np.random.default_rng(3)
     sc = SelfCheck(2, [1.0], discount=0.98, min_scored=10, blend=True, rate=4.0)
     assert sc.calibration().tolist() == [[1.0, 1.0], [1.0, 1.0]]  # nothing scored yet
@@ -180,16 +182,19 @@ def test_selfcheck_interval_calibration_is_the_68th_percentile_of_standardised_e
         sc.score(np.zeros(5, np.int64), e, (e / sigma) ** 2)
         z_all.append(e / sigma)
     z = np.concatenate(z_all)  # 100 < the 500 kept: all of them
+    N = (1 - 0.98**20) / (1 - 0.98)  # 16.6 discounted observations
+    f = 1 + 1 / N
     cal = sc.calibration()
-    np.testing.assert_allclose(np.sqrt(cal[0]), np.percentile(z, 68.27, axis=0), rtol=1e-12)
+    np.testing.assert_allclose(np.sqrt(cal[0]), np.percentile(z, 68.27 * f, axis=0), rtol=1e-12)
     assert cal[1].tolist() == [1.0, 1.0]  # band 1 never scored
-    # the 95 % half-width has its own percentile (bimodal errors: far more than 1.96 x the 68 %)
+    # the 95 % half-width has its own percentile (not 1.96 x the 68 % one)
     cal95 = sc.calibration95()
-    np.testing.assert_allclose(np.sqrt(cal95[0]), np.percentile(z, 95.0, axis=0), rtol=1e-12)
+    np.testing.assert_allclose(np.sqrt(cal95[0]), np.percentile(z, min(95.0 * f, 100.0), axis=0), rtol=1e-12)
     assert cal95[1].tolist() == [1.96**2, 1.96**2]
-    assert np.sqrt(cal95[0, 1]) > 1.96 * np.sqrt(cal[0, 1])
+    assert np.sqrt(cal95[0, 0]) > 1.96 * np.sqrt(cal[0, 0])  # exponential errors: a heavy tail
     inside = (z <= np.sqrt(cal[0])).mean(axis=0)
-    assert np.all(np.abs(inside - 0.6827) < 0.03)
+    assert abs(inside[0] - 0.6827 * f) < 0.03  # continuous errors: the level itself
+    assert inside[1] == 1.0  # bimodal (70 % at 0.05, 30 % at 0.9): the 72nd percentile is the upper mode
 
 
 @pytest.mark.parametrize("n", [1, 2, 3, 10, 499, 500])
@@ -220,15 +225,17 @@ def test_lattice_covariance_equals_the_variogram_on_cell_centres():
 
 
 def test_vpc_interval_before_any_observation_is_the_uniform_std_then_its_own_errors():
-    """Before anything is observed V_pc's predictive std is that of a uniform score on [0, 1]
-    (1/sqrt(12) = 0.2887, not the vacuous 1); once a band is calibrated, ± v_std is the 68.27th
-    percentile of V_pc's own absolute errors there, whatever the prior std was."""
+    """Before anything is observed V_pc's predictive std is the RMS error of a prediction p of a
+    score uniform on [0, 1], sqrt(1/12 + (p - 1/2)^2) (not the vacuous 1); once a band is
+    calibrated, ± v_std is a percentile of V_pc's own absolute errors there (68.27 times split
+    conformal's finite-sample factor 1 + 1/N), whatever the prior std was."""
     from roughsense.core.models.suite import CorrectionSuite
 
     suite = CorrectionSuite(Config())
     F = np.array([[0.2, 0.2, 0.2, 0.0, 0.3], [0.6, 0.6, 0.6, 0.1, 0.3]])
     P, S = suite.predict(F, np.array([[0.125, 0.125], [0.375, 0.125]]))
-    np.testing.assert_allclose(S[0], [0.28867513, 0.28867513], rtol=1e-7)
+    np.testing.assert_allclose(S[0], [math.sqrt(1 / 12 + 0.09), math.sqrt(1 / 12 + 0.01)], rtol=1e-12)
+    assert S[0][0] == pytest.approx(0.41633320, rel=1e-7)
     np.testing.assert_array_equal(P[0], F[:, 0])
     sc = suite.board
     errs = []
@@ -238,7 +245,8 @@ def test_vpc_interval_before_any_observation_is_the_uniform_std_then_its_own_err
         sc.score(np.zeros(2, np.int64), err, (err / S[0][0]) ** 2)
         errs.extend(e)
     half_width = S[0][0] * math.sqrt(sc.calibration()[0, 0])
-    assert half_width == pytest.approx(np.percentile(errs, 68.27), rel=1e-9)
+    N = 1 + 0.98 + 0.98**2 + 0.98**3  # discounted observations
+    assert half_width == pytest.approx(np.percentile(errs, 68.27 * (1 + 1 / N)), rel=1e-9)
 
 
 def test_adaptive_intervals_raise_the_level_after_misses_and_lower_it_after_covers():
@@ -261,7 +269,32 @@ def test_adaptive_intervals_raise_the_level_after_misses_and_lower_it_after_cove
         e = rng.exponential(0.2, (6, 2))
         sc.score(np.zeros(6, np.int64), e, e**2)
     z = np.sort(sc._zr[0, 0, :30])
-    assert math.sqrt(sc.calibration()[0, 0]) == pytest.approx(np.percentile(z, 99.9), rel=1e-12)
+    # level 0.999 times the finite-sample factor is above 1: the largest error kept
+    assert math.sqrt(sc.calibration()[0, 0]) == pytest.approx(z.max(), rel=1e-12)
     fixed = SelfCheck(2, [1.0], discount=0.98, min_scored=10, blend=True, rate=4.0, interval_rate=0.0)
     fixed.adapt_intervals(b, np.ones(4, bool), np.ones(4, bool))
     assert fixed.level[0].tolist() == [0.6827, 0.95]
+
+
+def test_early_switch_lets_in_only_a_model_significantly_better_than_vpc():
+    """``early_z``: before ``min_scored`` a band may publish a model whose paired error
+    difference to V_pc is below zero by early_z standard errors (after early_min observations);
+    a model that is better on average but not consistently stays out, and without early_z the
+    band is V_pc alone until min_scored."""
+    rng = np.random.default_rng(4)
+    kw = dict(discount=0.98, min_scored=20, blend=True, rate=4.0, prior_pc=0.9)
+    early = SelfCheck(3, [1.0], early_z=3.0, early_min=5, **kw)
+    plain = SelfCheck(3, [1.0], **kw)
+    for k in range(8):
+        e_pc = 0.4 + 0.02 * rng.standard_normal(4)
+        # model 1: 0.2 better every time; model 2: 0.05 better on average, +-0.3 from one to the next
+        err = np.c_[e_pc, e_pc - 0.2, e_pc - 0.05 + (0.3 if k % 2 else -0.3)]
+        for sc in (early, plain):
+            sc.score(np.zeros(4, np.int64), err, np.ones_like(err))
+        if k + 1 < 5:  # fewer than early_min observations: V_pc alone
+            assert early.weights()[0].tolist() == [1.0, 0.0, 0.0]
+    w = early.weights()[0]
+    assert w[2] == 0.0 and w[1] > 0.5  # the consistent model took over, the erratic one did not
+    assert plain.weights()[0].tolist() == [1.0, 0.0, 0.0]
+    # by hand: model 1's paired difference is -0.2 exactly, its standard error 0: significant at any z
+    assert early.significant(3.0)[0].tolist() == [True, True, False]

@@ -53,6 +53,8 @@ class SelfCheck:
         prior_pc: float = 0.5,
         share: float = 0.0,
         interval_rate: float = 0.0,
+        early_z: float = 0.0,
+        early_min: float = 5.0,
     ):
         self.edges = np.asarray(edges, float)
         self.nb = self.edges.size + 1
@@ -86,6 +88,8 @@ class SelfCheck:
         self.D2 = np.zeros((self.nb, self.M))
         self.N = np.zeros(self.nb)
         self.z = float(significance)
+        self.early_z = float(early_z)
+        self.early_min = float(early_min)
         self.n_scored = 0
         self._w: np.ndarray | None = None  # weights, cached until the next score()
         # the last _Z_KEEP standardised absolute errors |e| / sigma per band (a ring per band)
@@ -181,12 +185,16 @@ class SelfCheck:
         w = np.zeros((self.nb, self.M))
         me = self.mean_error()
         ok = self.significant()
+        early = self.significant(self.early_z) if self.early_z > 0 else None
         for b in range(self.nb):
-            if self.N[b] < max(self.min_scored, 1e-12) or self.W[b] <= 0:
+            soon = self.N[b] < max(self.min_scored, 1e-12)
+            if self.W[b] <= 0 or (soon and (early is None or self.N[b] < self.early_min)):
                 w[b, 0] = 1.0
                 continue
-            # candidates: V_pc alone, and the models better than it by the margin (and the test)
-            cand = ok[b] & np.isfinite(me[b]) & (me[b] <= (1.0 - self.margin) * me[b, 0])
+            # candidates: V_pc alone, and the models better than it by the margin (and the test;
+            # before min_scored, only the models that pass the early test)
+            gate = ok[b] & early[b] if soon and early is not None else ok[b]
+            cand = gate & np.isfinite(me[b]) & (me[b] <= (1.0 - self.margin) * me[b, 0])
             cand[0] = True
             x = np.where(cand, self.L[b], -np.inf)
             if self.blend:
@@ -197,18 +205,19 @@ class SelfCheck:
         self._w = w
         return w
 
-    def significant(self) -> np.ndarray:
+    def significant(self, z: float | None = None) -> np.ndarray:
         """(bands, models): the model's discounted mean error is below V_pc's by more than
-        ``z`` standard errors of the paired difference (n = observations that scored the band);
-        ``z <= 0``: no test (every model is a candidate)."""
-        if self.z <= 0:
+        ``z`` (default ``significance``) standard errors of the paired difference (n =
+        observations that scored the band); ``z <= 0``: no test (every model is a candidate)."""
+        z = self.z if z is None else float(z)
+        if z <= 0:
             return np.ones((self.nb, self.M), bool)
         with np.errstate(invalid="ignore", divide="ignore"):
             W = self.W[:, None]
             md = self.D / W
             var = np.maximum(self.D2 / W - md * md, 0.0)
             se = np.sqrt(var / np.maximum(self.N[:, None], 1.0))
-            out = (W > 0) & (md < -self.z * se) & (self.N[:, None] >= 3)
+            out = (W > 0) & (md < -z * se) & (self.N[:, None] >= 3)
         out[:, 0] = True
         return out
 
@@ -232,7 +241,10 @@ class SelfCheck:
         for b in range(self.nb):
             n = int(min(self._zn[b], _Z_KEEP))
             if n and self.N[b] >= _CAL_MIN_OBS:
-                q68, q95 = _percentiles(self._zr[b, :, :n], tuple(100.0 * self.level[b]))
+                # split conformal's finite-sample level (n+1)/n, with n the observations (the
+                # exchangeable units) that scored the band, not its correlated predictions
+                lv = np.minimum(self.level[b] * (1.0 + 1.0 / self.N[b]), 1.0)
+                q68, q95 = _percentiles(self._zr[b, :, :n], tuple(100.0 * lv))
                 cal[b] = np.maximum(q68, 1e-3) ** 2
                 cal95[b] = np.maximum(q95, 1e-3) ** 2
         self._cal = (cal, cal95)

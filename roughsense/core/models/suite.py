@@ -82,6 +82,8 @@ class CorrectionSuite:
             cc.blend_rate,
             margin=cc.margin,
             significance=cc.significance,
+            early_z=cc.early_z,
+            early_min=cc.early_min,
             prior_pc=cc.prior_pc,
             share=cc.share,
             interval_rate=cc.interval_rate,
@@ -152,7 +154,7 @@ class CorrectionSuite:
         for i, m in enumerate(self.models):
             if m is Model.PC:
                 P[i] = v
-                S[i] = SIGMA_PRIOR
+                S[i] = np.sqrt(SIGMA_PRIOR**2 + (v - 0.5) ** 2)
             elif m is Model.PAPER:
                 P[i] = paper
                 S[i] = np.sqrt(s2p + paper_pvar)
