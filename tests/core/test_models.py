@@ -282,7 +282,7 @@ def test_early_switch_lets_in_only_a_model_significantly_better_than_vpc():
     a model that is better on average but not consistently stays out, and without early_z the
     band is V_pc alone until min_scored."""
     rng = np.random.default_rng(4)
-    kw = dict(discount=0.98, min_scored=20, blend=True, rate=4.0, prior_pc=0.9)
+    kw: dict = {"discount": 0.98, "min_scored": 20, "blend": True, "rate": 4.0, "prior_pc": 0.9}
     early = SelfCheck(3, [1.0], early_z=3.0, early_min=5, **kw)
     plain = SelfCheck(3, [1.0], **kw)
     for k in range(8):
