@@ -43,9 +43,9 @@ FEATURES = ("v_pc", "fp_mean", "fp_max", "slope", "speed")
 SUITE_LAYERS = ("v_paper", "v_std", "v_hw95", "model", "fp_mean", "fp_max", "kr_paper", "kr_full")
 _HISTORY = 96  # updates whose predictions are kept for the self-check
 _MAX_OBS = 200  # observations (the most recent) used to fit a variogram
-#: V_pc's own predictive std before its intervals are calibrated by observations: the std of a
-#: uniform distribution on [0, 1] (nothing is known yet of where V_imu falls; 1 would make the
-#: first intervals cover everything)
+#: the std of a score uniform on [0, 1]: V_pc's own predictive std at a prediction p is the RMS
+#: error of p for such a score, sqrt(SIGMA_PRIOR² + (p - 1/2)²) (nothing is known yet of where
+#: V_imu falls; the calibration's quantiles rescale it once observations scored a band)
 SIGMA_PRIOR = 1.0 / math.sqrt(12.0)
 _NO_WINDOW = np.iinfo(np.int64).min // 4  # window origin of an empty history row: no cell inside
 
