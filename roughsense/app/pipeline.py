@@ -169,6 +169,10 @@ class RunResult:
         return self.written
 
     def _write_into(self, out: Path, plots: bool) -> list[Path]:
+        if self.estimator.sparse:  # block-sparse (a drive too large for one grid): app/sparse_run.py
+            from roughsense.app.sparse_run import write_sparse_run
+
+            return write_sparse_run(self, out, plots)
         w: list[Path] = []
         cm = self.costmap.cropped_to_known()  # the known area + 1 m, not the map's growth padding
         if cm.geometry.size:

@@ -71,4 +71,34 @@ def write_sparse_map(res, out: Path, plots: bool, meta: dict) -> list[Path]:
     return w
 
 
-__all__ = ["RUN_TILES_STEM", "cells_table", "known_counts", "write_sparse_map"]
+def write_sparse_run(res, out: Path, plots: bool) -> list[Path]:
+    """Every output of the block-sparse run ``res`` into ``out`` (what ``RunResult.write`` writes
+    for a dense run, with the tiles folder for ``costmap.npz``), the summary last."""
+    import json
+
+    from roughsense.app.pipeline import _csv
+    from roughsense.io import runfolder as rf
+    from roughsense.io.atomic import atomic_write_text
+    from roughsense.io.config_file import save_config
+
+    est = res.estimator
+    w = [
+        save_config(res.cfg, out / rf.CONFIG),
+        res._log_csv("updates", out / rf.UPDATES),
+        res._log_csv("predictions", out / rf.PREDICTIONS),
+        _csv(res.trajectory, out / rf.TRAJECTORY),
+        _csv(res.timing, out / rf.TIMING),
+    ]
+    meta = {"source": res.source, "partial": res.partial, "alpha": est.rls.alpha, "beta": est.rls.beta}
+    w.extend(write_sparse_map(res, out, plots, meta))
+    if plots and len(est.updates) and not res.imu_only:
+        from roughsense.viz.maps import plot_rls
+
+        w.append(plot_rls(res.updates, out / rf.RLS_PNG))
+    summary = res.summary()
+    summary["files"] = sorted({p.name for p in w} | {rf.SUMMARY})
+    w.append(atomic_write_text(out / rf.SUMMARY, json.dumps(summary, indent=2)))
+    return w
+
+
+__all__ = ["RUN_TILES_STEM", "cells_table", "known_counts", "write_sparse_map", "write_sparse_run"]
