@@ -316,7 +316,9 @@ def _check_size(info: LasInfo) -> None:
             f"({need} bytes with the header), the file has {have} bytes"
         )
     # the point records end where the extended VLRs (LAS 1.4) or the waveform packets (1.3) begin
-    ends = [int(getattr(h, a, 0) or 0) for a in ("start_of_first_evlr", "start_of_waveform_data_packet_record")]
+    ends = [
+        int(getattr(h, a, 0) or 0) for a in ("start_of_first_evlr", "start_of_waveform_data_packet_record")
+    ]
     end = min([e for e in ends if need <= e < have] or [have])
     if end - need >= size:
         raise InputFileError(
