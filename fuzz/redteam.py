@@ -248,7 +248,8 @@ class Fixtures:
         import numpy as np
 
         from roughsense.config import Config
-        from roughsense.io.bags import write_bag
+        from roughsense.io.bags import ros_messages, write_bag
+        from roughsense.io.bags.mcap_ros1 import write_ros1_mcap
         from tests.synth import make_map, make_run
 
         self.d, self.rng = d, rng
@@ -278,6 +279,7 @@ class Fixtures:
             "ros1": write_bag(d / "run.bag", recs, self.cfg.bag, fmt="ros1"),
             "ros2": write_bag(d / "run_sqlite", recs, self.cfg.bag, fmt="ros2"),
             "mcap": write_bag(d / "run.mcap", recs, self.cfg.bag, fmt="ros2-mcap"),
+            "ros1mcap": write_ros1_mcap(d / "run_ros1.mcap", ros_messages(recs, self.cfg.bag, "ros1")),
         }
         self.recs = recs
         self.imu_csv = d / "imu.csv"
@@ -555,6 +557,13 @@ def bag_run_check(case: Case, r: subprocess.CompletedProcess) -> list[str]:
     return []
 
 
+def _copied(f: Fixtures, fmt: str, tag: str) -> Path:
+    """The path :meth:`Fixtures.bag_copy` gave the copy ``{fmt}_{tag}``."""
+    src = f.bags[fmt]
+    p = f.d / "bags" / f"{fmt}_{tag}"
+    return p.with_suffix(src.suffix) if src.is_file() else p
+
+
 def bag_cases(f: Fixtures, rng: random.Random, n_mutants: int) -> list[Case]:
     cases = []
 
@@ -594,7 +603,7 @@ def bag_cases(f: Fixtures, rng: random.Random, n_mutants: int) -> list[Case]:
         cases.append(
             Case(
                 f"info/{fmt}_cut_30",
-                ["info", "--check", str(f.d / "bags" / (f"{fmt}_cut30" + (".bag" if fmt == "ros1" else "")))],
+                ["info", "--check", str(_copied(f, fmt, "cut30"))],
                 expect=(0, 2),
             )
         )
