@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from roughsense.config import Config
-from roughsense.core.records import CloudMap, ImuBatch, Pose
+from roughsense.core.records import CloudMap, ImuBatch, ImuSample, Pose
 from roughsense.io.bags import open_bag, write_bag
 from roughsense.io.bags.fasttf import TF, decode_tf_le, tf_decoder
 from roughsense.io.ros.messages import stamp_ns
@@ -84,7 +84,10 @@ def test_damaged_messages_accepted_only_when_rosbags_accepts_them(raws):
     assert "rejected" in seen and "same" in seen
 
 
-def test_replay_records_unchanged_by_the_fast_path(tmp_path, monkeypatch):
+@pytest.mark.parametrize("batch", [True, False])
+def test_replay_records_unchanged_by_the_fast_paths(tmp_path, monkeypatch, batch):
+    """The fast TF and IMU paths (decoders, the IMU sample queued as a tuple) against rosbags'
+    deserialiser and the adapters: the same records, counts and warnings, batched or not."""
     import roughsense.io.bags.replay as replay
 
     recs = make_run(seed=6, length=3.0, n_clouds=2)
@@ -92,12 +95,14 @@ def test_replay_records_unchanged_by_the_fast_path(tmp_path, monkeypatch):
 
     def read():
         with open_bag(p, Config().bag) as b:
-            return list(b.records(batch_imu=True)), b.report.warnings()
+            return list(b.records(batch_imu=batch)), (b.report.warnings(), dict(b.report.counts))
 
     fast, wf = read()
     monkeypatch.setattr(replay, "tf_decoder", lambda reader: None)
+    monkeypatch.setattr(replay, "imu_decoder", lambda reader: None)
     slow, ws = read()
     assert wf == ws and len(fast) == len(slow)
+    assert any(isinstance(r, ImuBatch if batch else ImuSample) for r in fast)
     for a, b in zip(fast, slow, strict=True):
         assert type(a) is type(b)
         if isinstance(a, ImuBatch):

@@ -51,6 +51,7 @@ the topics of the bag with their types and counts; a missing path raises
 from __future__ import annotations
 
 import heapq
+import math
 import os
 import struct
 from collections.abc import Iterator
@@ -263,6 +264,7 @@ class Replay:
         # the two most frequent messages read by a few struct calls (None: through rosbags)
         fast = {t: f for t, f in ((IMU, imu_decoder(reader)), (TF, tf_decoder(reader))) if f is not None}
         heap, window = self.heap, self.window
+        imu_fast = fast.get(IMU)
         while True:
             try:
                 item = next(it)
@@ -284,8 +286,15 @@ class Replay:
                 msg = dec(raw) if dec is not None else None
                 if msg is None:
                     msg = reader.deserialize(raw, conn.msgtype)
+                elif dec is imu_fast:
+                    self._imu(conn.topic, msg, bag_ns)
+                    msg = None  # queued
             except Exception as e:  # noqa: BLE001 - AnyReaderError and whatever a garbage buffer raises
                 self._corrupt(conn.topic, bag_ns, e)
+                continue
+            if msg is None:  # an IMU sample of the fast path, queued by _imu
+                if heap and heap[0][0] <= self.max_seen - window:
+                    yield from self._drain(final=False)
                 continue
             adapter = ADAPTERS.get(conn.msgtype)
             if adapter is None:  # a wanted topic always has a checked type; nothing to adapt otherwise
@@ -310,6 +319,22 @@ class Replay:
                 f"from '{cfg.map_frame}' (bag.map_frame) to it was found on {cfg.tf_topic} / "
                 f"{cfg.tf_static_topic}; TF frames in the bag: {', '.join(self.tree.frames()) or 'none'}"
             )
+
+    def _imu(self, topic: str, msg, bag_ns: int) -> None:
+        """:func:`~roughsense.io.bags.adapters.on_imu` for a message of the fast IMU decoder (its
+        values are floats already), queueing a plain ``(t [s], ax, ay, az)`` tuple: made an
+        :class:`ImuSample` only if emitted one by one (``batch_imu`` off)."""
+        a = msg.linear_acceleration
+        ax, ay, az = a.x, a.y, a.z
+        if not (math.isfinite(ax) and math.isfinite(ay) and math.isfinite(az)):
+            tally(self.report.nonfinite, topic)
+            return
+        t = self.stamp(topic, msg, bag_ns)
+        self.check_stream(topic, t, jumps=True)
+        heapq.heappush(self.heap, (t, self.seq, (t / 1e9, ax, ay, az)))
+        self.seq += 1
+        if t > self.max_seen:
+            self.max_seen = t
 
     def _corrupt(self, topic: str, bag_ns: int, e: Exception) -> None:
         tally(self.report.corrupt, topic)
@@ -368,7 +393,17 @@ class Replay:
                     tally(self.report.late_dropped, _topic_of(rec, self.cfg, self.pose_label))
                     continue
             self.last_emitted = t_ns
-            if self.batch_imu and type(rec) is ImuSample:  # the most frequent record, first
+            if type(rec) is tuple:  # an IMU sample of the fast path (_imu): the most frequent
+                tally(self.report.counts, "ImuSample")
+                if not self.batch_imu:
+                    yield ImuSample(*rec)
+                    continue
+                self.imu_buf_t.append(rec[0])
+                self.imu_buf_a.append(rec[1:])
+                if len(self.imu_buf_t) >= self.max_batch:
+                    yield from self._flush_imu()
+                continue
+            if self.batch_imu and type(rec) is ImuSample:
                 tally(self.report.counts, "ImuSample")
                 self.imu_buf_t.append(rec.t)
                 self.imu_buf_a.append((rec.ax, rec.ay, rec.az))
@@ -440,7 +475,7 @@ class Replay:
 
 
 def _topic_of(rec, cfg: BagConfig, pose_label: str) -> str:
-    if isinstance(rec, ImuSample):
+    if isinstance(rec, (ImuSample, tuple)):
         return cfg.imu_topic
     if isinstance(rec, Pose):
         return pose_label
