@@ -261,9 +261,10 @@ class CellCloud:
 #: :meth:`CellCloud.rebinned` reuses the previous binning when at least this share of the points
 #: lead both clouds unchanged
 REBIN_MIN_SHARE = 0.25
-#: ... and the cloud has at most this many points (it holds the previous cloud while binning the
-#: new one: above, the previous map is freed first and the new one binned whole)
-REBIN_MAX_POINTS = 4_000_000
+#: ... and the cloud has at most this many points (the previous cloud and its input are held
+#: while the new one is binned: ~52 bytes a point more at the peak, 104 MB here; above, the
+#: previous map is freed first and the new one binned whole)
+REBIN_MAX_POINTS = 2_000_000
 
 
 def _rebased(a: np.ndarray, old: GridGeometry, new: GridGeometry, fill) -> np.ndarray:
