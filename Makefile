@@ -40,3 +40,9 @@ FUZZ_TARGETS ?=
 fuzz: setup
 	@.venv/bin/python -m pip install -q "atheris>=2.3" 2>/dev/null || echo "atheris did not install: the property tests with more examples instead"
 	.venv/bin/python fuzz/run.py --seconds $(FUZZ_SECONDS) $(FUZZ_TARGETS)
+
+# the red-team audit of the command line (issue 14, docs/REDTEAM.md): every hostile case of the
+# issue and more, against the CLI in subprocesses; a table of case -> result (minutes; not in `make test`)
+.PHONY: redteam
+redteam: setup
+	.venv/bin/python fuzz/redteam.py
