@@ -16,7 +16,9 @@ threaded (OMP / OpenBLAS / numba one thread), in this order in one invocation:
   imports, read, bin, fit, each output), wall and CPU;
 - reading those files in-process with the binary reader and with Open3D's (points identical);
 - ``roughsense run`` on a simulated 80 s lunalab bag (``simulate_run("lunalab", 0.3, seed 0)``,
-  ROS 2 sqlite3; the whole map republished every 2 s): x real time (target >= 50);
+  ROS 2 sqlite3; the whole map republished every 2 s): x real time (target >= 50); again with the
+  figures drawn in the run's own process (``ROUGHSENSE_FIGURE_PROCESS=0``), and where its time
+  goes step by step (``run_phases.py``), both ways;
 - the first run after an install: ``roughsense warmup`` on an empty numba cache (compiles every
   kernel), then ``roughsense map`` on that cache (no compilation left), and ``roughsense map`` on
   another empty cache without the warm-up (its compile share);
@@ -326,6 +328,25 @@ def run(
             )
         )
 
+        c = timed(
+            [*py, "run", str(bag), "-o", str(work / "crun-{i}")], _env(ROUGHSENSE_FIGURE_PROCESS="0"), n
+        )
+        rows.append(
+            _row(
+                f"roughsense run, simulated {SIM['terrain']} {dur:.0f} s bag, figures drawn in the run's own "
+                "process: x real time (wall)",
+                "x",
+                dur / c["wall"],
+                dur / a["wall"],
+                f"ROUGHSENSE_FIGURE_PROCESS=0; whole process {c['wall']:.2f} s wall, CPU {c['cpu']:.2f} s; "
+                f"reference column: the default (a second process draws them, its CPU in the CPU column): "
+                f"{a['wall']:.2f} s wall ({c['wall'] / a['wall']:.2f}x faster)",
+                better="higher",
+                compile_s=_compile_share(c["out"] + c["err"]),
+            )
+        )
+        rows += run_phase_rows(bag, work, n)
+
         # -- first run after an install (empty numba caches)
         small = cloud_files("0.25M")["ply"]
         fresh = _env(NUMBA_CACHE_DIR=str(work / "numba-a"))
@@ -396,6 +417,48 @@ def phase_rows(path: Path, work: Path, n: int) -> list[dict]:
             f"CPU {np.median([r['in_process_cpu'] for r in runs]) * 1e3:.0f} ms; interpreter start-up not included",
         )
     )
+    return rows
+
+
+def run_phase_rows(bag: Path, work: Path, n: int) -> list[dict]:
+    """Where the time of ``roughsense run`` goes (``run_phases.py``), median over ``n`` processes."""
+    rows = []
+    for label, extra in (("", []), (", figures in-process", ["--no-figure-process"])):
+        runs = []
+        for i in range(n):
+            argv = [
+                sys.executable,
+                str(HERE / "run_phases.py"),
+                str(bag),
+                str(work / f"rph-{len(extra)}-{i}"),
+                *extra,
+            ]
+            p = subprocess.run(argv, env=_env(), capture_output=True, text=True, cwd=NEUTRAL)
+            if p.returncode != 0:
+                raise RuntimeError(f"run_phases.py failed ({p.returncode}):\n{p.stderr[-2000:]}")
+            runs.append(json.loads(p.stdout.strip().splitlines()[-1]))
+        names = list(dict.fromkeys(s[0] for r in runs for s in r["steps"]))
+        for name in names:
+            w = [sum(s[1] for s in r["steps"] if s[0] == name) for r in runs]
+            c = [sum(s[2] for s in r["steps"] if s[0] == name) for r in runs]
+            rows.append(
+                _row(
+                    f"roughsense run{label}: step '{name}' (wall)",
+                    "ms",
+                    float(np.median(w)) * 1e3,
+                    None,
+                    f"CPU {np.median(c) * 1e3:.0f} ms (this process); median of {n}; benchmarks/run_phases.py",
+                )
+            )
+        rows.append(
+            _row(
+                f"roughsense run{label}: all steps in the process (wall)",
+                "ms",
+                float(np.median([r["in_process_wall"] for r in runs])) * 1e3,
+                None,
+                f"CPU {np.median([r['in_process_cpu'] for r in runs]) * 1e3:.0f} ms (this process)",
+            )
+        )
     return rows
 
 

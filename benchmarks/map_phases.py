@@ -97,7 +97,8 @@ def main(src: str, out: str, preload: bool = True) -> dict:
             )
         )
         rows.append((name, w1 - w0, c1 - c0))
-        prev_w, prev_c = w1, c1
+        if w1 > prev_w:  # steps run concurrently (the outputs): the next gap is after the last end
+            prev_w, prev_c = w1, c1
     rows.append(("summary, exit of main", w_end - prev_w, c_end - prev_c))
     rows = [r for r in rows if not (r[0].startswith("gap") and r[1] < 0.002)]
     return {"rc": rc, "steps": rows, "in_process_wall": w_end - T0, "in_process_cpu": c_end - C0}

@@ -2,7 +2,8 @@
 two cores matplotlib's import overlaps the replay and the drawing overlaps the other outputs.
 
 :func:`start` launches it (``roughsense run``, before the replay, for a bag of at least
-:data:`MIN_BAG_BYTES`: below that the replay is too short to hide its ~1.5 s start; the
+:data:`MIN_BAG_BYTES`: below that the replay is too short to hide its ~1.5 s start; and with a
+core free: on a saturated machine it only competes with the replay, measured 0.92x; the
 environment variable ``ROUGHSENSE_FIGURE_PROCESS`` = 1 / 0 forces it on / off). :func:`current`
 gives it to the run's writer, which hands it the figure jobs (:meth:`FigureProcess.submit`) and
 collects the paths (:meth:`Pending.result`); a job the process could not draw (it failed, died,
@@ -40,7 +41,19 @@ def wanted(bag) -> bool:
     env = os.environ.get("ROUGHSENSE_FIGURE_PROCESS")
     if env is not None:
         return env not in ("0", "", "false", "no")
-    return (os.cpu_count() or 1) >= 2 and _bag_bytes(bag) >= MIN_BAG_BYTES
+    return _free_core() and _bag_bytes(bag) >= MIN_BAG_BYTES
+
+
+def _free_core() -> bool:
+    """Whether a core is free for the figure process: two or more, and the load average of the
+    last minute leaves one (on a saturated machine a second process only competes with the
+    replay)."""
+    cores = os.cpu_count() or 1
+    try:
+        load = os.getloadavg()[0]
+    except (AttributeError, OSError):  # not available on this platform
+        load = 0.0
+    return cores >= 2 and load <= cores - 1
 
 
 class Pending:

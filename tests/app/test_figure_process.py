@@ -63,3 +63,18 @@ def test_not_started_for_a_small_bag(bag, monkeypatch):
     monkeypatch.delenv("ROUGHSENSE_FIGURE_PROCESS", raising=False)
     assert bag.stat().st_size < figure_process.MIN_BAG_BYTES
     assert not figure_process.wanted(bag)
+
+
+def test_not_started_without_a_free_core(tmp_path, monkeypatch):
+    big = tmp_path / "big.bag"
+    with open(big, "wb") as f:
+        f.truncate(figure_process.MIN_BAG_BYTES)  # sparse: no disk used
+    monkeypatch.delenv("ROUGHSENSE_FIGURE_PROCESS", raising=False)
+    monkeypatch.setattr(figure_process.os, "cpu_count", lambda: 2)
+    monkeypatch.setattr(figure_process.os, "getloadavg", lambda: (0.3, 0.3, 0.3))
+    assert figure_process.wanted(big)
+    monkeypatch.setattr(figure_process.os, "getloadavg", lambda: (1.9, 1.0, 1.0))  # both cores busy
+    assert not figure_process.wanted(big)
+    monkeypatch.setattr(figure_process.os, "cpu_count", lambda: 1)
+    monkeypatch.setattr(figure_process.os, "getloadavg", lambda: (0.0, 0.0, 0.0))
+    assert not figure_process.wanted(big)
