@@ -328,24 +328,28 @@ def run(
             )
         )
 
-        c = timed(
-            [*py, "run", str(bag), "-o", str(work / "crun-{i}")], _env(ROUGHSENSE_FIGURE_PROCESS="0"), n
-        )
-        rows.append(
-            _row(
-                f"roughsense run, simulated {SIM['terrain']} {dur:.0f} s bag, figures drawn in the run's own "
-                "process: x real time (wall)",
-                "x",
-                dur / c["wall"],
-                dur / a["wall"],
-                f"ROUGHSENSE_FIGURE_PROCESS=0; whole process {c['wall']:.2f} s wall, CPU {c['cpu']:.2f} s; "
-                f"reference column: the default (a second process draws them, its CPU in the CPU column): "
-                f"{a['wall']:.2f} s wall ({c['wall'] / a['wall']:.2f}x faster)",
-                better="higher",
-                compile_s=_compile_share(c["out"] + c["err"]),
+        for flag, how in (("1", "a second process (forced on)"), ("0", "the run's own process (forced off)")):
+            c = timed(
+                [*py, "run", str(bag), "-o", str(work / f"run{flag}-{{i}}")],
+                _env(ROUGHSENSE_FIGURE_PROCESS=flag),
+                n,
             )
-        )
-        rows += run_phase_rows(bag, work, n)
+            rows.append(
+                _row(
+                    f"roughsense run, simulated {SIM['terrain']} {dur:.0f} s bag, figures drawn by {how}: "
+                    "x real time (wall)",
+                    "x",
+                    dur / c["wall"],
+                    dur / a["wall"],
+                    f"ROUGHSENSE_FIGURE_PROCESS={flag}; whole process {c['wall']:.2f} s wall, CPU {c['cpu']:.2f} s "
+                    f"(a figure process's included); reference column: the default (a second process only "
+                    f"with a core free: load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores now), "
+                    f"{a['wall']:.2f} s wall",
+                    better="higher",
+                    compile_s=_compile_share(c["out"] + c["err"]),
+                )
+            )
+        rows += run_phase_rows(bag, work, max(3, n // 2))
 
         # -- first run after an install (empty numba caches)
         small = cloud_files("0.25M")["ply"]
@@ -423,14 +427,17 @@ def phase_rows(path: Path, work: Path, n: int) -> list[dict]:
 def run_phase_rows(bag: Path, work: Path, n: int) -> list[dict]:
     """Where the time of ``roughsense run`` goes (``run_phases.py``), median over ``n`` processes."""
     rows = []
-    for label, extra in (("", []), (", figures in-process", ["--no-figure-process"])):
+    for label, extra in (
+        (", figure process on", ["--figure-process"]),
+        (", figures in-process", ["--no-figure-process"]),
+    ):
         runs = []
         for i in range(n):
             argv = [
                 sys.executable,
                 str(HERE / "run_phases.py"),
                 str(bag),
-                str(work / f"rph-{len(extra)}-{i}"),
+                str(work / f"rph-{extra[0].strip('-')}-{i}"),
                 *extra,
             ]
             p = subprocess.run(argv, env=_env(), capture_output=True, text=True, cwd=NEUTRAL)

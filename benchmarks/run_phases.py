@@ -2,7 +2,7 @@
 (``roughsense.cli.main``), with its steps wrapped to be timed (wall and process CPU; the figure
 process's CPU is its own, not in these columns).
 
-    .venv/bin/python benchmarks/run_phases.py BAG OUTDIR [--no-figure-process]   # one JSON line
+    .venv/bin/python benchmarks/run_phases.py BAG OUTDIR [--figure-process | --no-figure-process]  # one JSON line
 
 Steps: interpreter start-up, imports, the figure process's launch, the kernels' warm-up (numba's
 registries, the estimator's kernels from the cache, scipy.signal for the filter design), the
@@ -81,4 +81,6 @@ def main(bag: str, out: str) -> dict:
 if __name__ == "__main__":
     if "--no-figure-process" in sys.argv[3:]:
         os.environ["ROUGHSENSE_FIGURE_PROCESS"] = "0"
+    elif "--figure-process" in sys.argv[3:]:
+        os.environ["ROUGHSENSE_FIGURE_PROCESS"] = "1"
     print(json.dumps(main(sys.argv[1], sys.argv[2])))
