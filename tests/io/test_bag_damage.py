@@ -156,3 +156,20 @@ def test_run_with_no_update_says_why_exit_2(tmp_path, capsys):
     err = capsys.readouterr().err
     assert code == 2 and "Traceback" not in err
     assert "no update at all: no cloud record could be read" in err and "could not be decoded" in err
+
+
+def test_reader_ending_quietly_short_of_the_index_is_truncated(tmp_path):
+    """200 zero bytes in an mcap chunk: rosbags' mcap reader ends there without an error (found by
+    fuzz/redteam.py: a run of 9 of 12 updates, exit 0, "partial": false, no problem reported)."""
+    p = write_bag(tmp_path / "run_mcap", synthetic_run(), fmt="ros2-mcap")
+    f = _data_file(p)
+    data = bytearray(f.read_bytes())
+    m = int(len(data) * 0.3)
+    data[m : m + 200] = b"\0" * 200
+    f.write_bytes(bytes(data))
+    with open_bag(p) as bag:
+        n = len(list(bag.records()))
+        rep = bag.report
+    assert 0 < n < 232 and rep.skipped()
+    assert rep.truncated.startswith(f"the reader ended {sum(rep.skipped().values())} message(s) short")
+    assert rep.incomplete(3).startswith(f"bag {p} could not be read to the end")

@@ -271,6 +271,11 @@ class Replay:
             except StopIteration:
                 if len(errors) > n_errors:  # the guarded reader stopped on a damaged chunk / page
                     self.report.truncated = f"{errors[n_errors]} (after bag time {src.position:.3f} s)"
+                elif missing := sum(rep.skipped().values()):  # it ended quietly short of its index
+                    self.report.truncated = (
+                        f"the reader ended {missing} message(s) short of the bag's index, without an "
+                        f"error (damaged data?) (after bag time {src.position:.3f} s)"
+                    )
                 break
             except Exception as e:  # a damaged chunk / page: keep what was read, report, stop
                 self.report.truncated = f"{error_text(e)} (after bag time {src.position:.3f} s)"
