@@ -76,7 +76,6 @@ def write_sparse_run(res, out: Path, plots: bool) -> list[Path]:
     for a dense run, with the tiles folder for ``costmap.npz``), the summary last."""
     import json
 
-    from roughsense.app.pipeline import _csv
     from roughsense.io import runfolder as rf
     from roughsense.io.atomic import atomic_write_text
     from roughsense.io.config_file import save_config
@@ -86,8 +85,8 @@ def write_sparse_run(res, out: Path, plots: bool) -> list[Path]:
         save_config(res.cfg, out / rf.CONFIG),
         res._log_csv("updates", out / rf.UPDATES),
         res._log_csv("predictions", out / rf.PREDICTIONS),
-        _csv(res.trajectory, out / rf.TRAJECTORY),
-        _csv(res.timing, out / rf.TIMING),
+        atomic_write_text(out / rf.TRAJECTORY, res.trajectory.to_csv(index=False)),
+        atomic_write_text(out / rf.TIMING, res.timing.to_csv(index=False)),
     ]
     meta = {"source": res.source, "partial": res.partial, "alpha": est.rls.alpha, "beta": est.rls.beta}
     w.extend(write_sparse_map(res, out, plots, meta))
