@@ -17,7 +17,7 @@ from __future__ import annotations
 import struct
 from collections.abc import Callable
 
-from roughsense.io.bags.fastcdr import Header, Time, Vector3, _types
+from roughsense.io.bags.fastcdr import Header, Time, Vector3
 
 TF = "tf2_msgs/msg/TFMessage"
 _U32 = struct.Struct("<I")
@@ -112,6 +112,27 @@ def decode_tf_le(raw) -> TFMessage | None:
     if pos + 3 < len(data):
         return None
     return TFMessage(out)
+
+
+def _types(ts, name: str, seen: set | None = None) -> set:
+    """``name`` and every message type nested in it, in typestore ``ts``."""
+    seen = set() if seen is None else seen
+    if name in seen or name not in ts.fielddefs:
+        return seen
+    seen.add(name)
+    for _, desc in ts.fielddefs[name][1]:
+        for part in _flatten(desc):
+            if isinstance(part, str) and part in ts.fielddefs:
+                _types(ts, part, seen)
+    return seen
+
+
+def _flatten(x):
+    if isinstance(x, (tuple, list)):
+        for y in x:
+            yield from _flatten(y)
+    else:
+        yield x
 
 
 #: the standard definitions the fast path assumes (rosbags' field tables, ROS 2)
