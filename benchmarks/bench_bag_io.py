@@ -3,6 +3,7 @@
 
     .venv/bin/python benchmarks/bench_bag_io.py [seconds_of_run]
     .venv/bin/python benchmarks/bench_bag_io.py --process [--repeats N] [--previous REV]
+    .venv/bin/python benchmarks/bench_bag_io.py --replay [--repeats N] [--previous REV]
 
 A synthetic run: IMU at 200 Hz, poses (TF map->odom->base + odometry) at 20 Hz, cmd_vel at 10 Hz,
 and an accumulated cloud map at 1 Hz growing by 20 000 points per second. Printed: write and read
@@ -14,6 +15,9 @@ process ``N`` times (median wall and CPU), x real time, for this checkout and fo
 :data:`BEFORE`, the last commit before this work; its kernels compiled by one untimed run first);
 then where the time of one run goes (in one process: imports, kernel warm-up, opening the bag,
 the replay, and writing split into the CSV logs, the figures and the rest), for both.
+
+``--replay``: the per-message part alone, in process: the bag replay (records read and
+decoded), the estimator fed records read beforehand, and both, for this checkout and ``REV``.
 """
 
 from __future__ import annotations
@@ -195,19 +199,116 @@ def process(repeats: int, previous: str) -> None:
         print(f"  {'sum':34s}" + "".join(f"{sum(table[lab][k] for k in PHASES):26.2f}" for lab in labels))
 
 
+REPLAY_CHILD = """
+import json, sys, time, warnings
+warnings.simplefilter("ignore")
+from roughsense.cli.run_cmd import warm_kernels
+import roughsense.app.pipeline as pl
+from roughsense.config import Config
+from roughsense.core.estimator import Estimator
+from roughsense.io.bags import open_bag
+bag, repeats = sys.argv[1], int(sys.argv[2])
+warm_kernels()
+cfg = Config()
+def records():
+    with open_bag(bag, cfg.bag) as b:
+        c = pl._resolved(cfg, b)
+        t0 = time.process_time()
+        recs = list(b.records(batch_imu=True))
+        return c, recs, time.process_time() - t0
+def feed(c, recs):
+    est = Estimator(c)
+    t0 = time.process_time()
+    for r in recs:
+        est.feed(r)
+    est.costmap
+    return time.process_time() - t0, len(est.updates), getattr(est.predictor, "rebinned", 0)
+def both():
+    with open_bag(bag, cfg.bag) as b:
+        c = pl._resolved(cfg, b)
+        est = Estimator(c)
+        t0 = time.process_time()
+        for r in b.records(batch_imu=True):
+            est.feed(r)
+        est.costmap
+        return time.process_time() - t0
+c, recs, _ = records()
+feed(c, recs)
+out = {"read": [], "estimator": [], "both": []}
+for _ in range(repeats):
+    out["read"].append(records()[2])
+    e, n, rb = feed(c, recs)
+    out["estimator"].append(e)
+    out["both"].append(both())
+out["updates"], out["rebinned"] = n, rb
+print(json.dumps(out))
+"""
+
+
+def replay_section(repeats: int, previous: str) -> None:
+    """In-process CPU seconds of the bag replay alone (records read and decoded), of the estimator
+    alone (records read beforehand) and of both together, this checkout and ``previous``
+    interleaved (each in its own process, after a warm-up pass), as x real time."""
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    import bench_process as bp
+
+    bag, dur = bp.sim_bag()
+    envs = {"this checkout": bp._env()}
+    rel = bp.previous_release(previous)
+    if rel is not None:
+        envs[f"before ({previous})"] = bp._env(PYTHONPATH=str(rel))
+    got: dict[str, list] = {k: [] for k in envs}
+    for _ in range(repeats):
+        for label, env in envs.items():
+            p = subprocess.run(
+                [sys.executable, "-c", REPLAY_CHILD, str(bag), "3"],
+                env=env,
+                capture_output=True,
+                text=True,
+                check=True,
+                cwd=bp.NEUTRAL,
+            )
+            got[label].append(json.loads(p.stdout.strip().splitlines()[-1]))
+    print(
+        f"replay of the simulated {dur:.1f} s bag in one process ({repeats} processes x 3 passes, median CPU seconds: "
+        "the machine is shared, CPU time is what the work costs):"
+    )
+    print(f"  {'part':44s}" + "".join(f"{lab:>26s}" for lab in envs))
+    med = {}
+    for part, what in (
+        ("read", "bag replay alone (read, decode, records)"),
+        ("estimator", "estimator alone (records read before)"),
+        ("both", "replay + estimator"),
+    ):
+        row = {lab: float(np.median([v for g in got[lab] for v in g[part]])) for lab in envs}
+        med[part] = row
+        print(f"  {what:44s}" + "".join(f"{row[lab]:8.3f} s ({dur / row[lab]:6.1f}x)    " for lab in envs))
+    labels = list(envs)
+    if len(labels) == 2:
+        a, b = labels
+        print("  ratio before / now: " + ", ".join(f"{k} {med[k][b] / med[k][a]:.2f}x" for k in med))
+    print(
+        f"  updates {got[labels[0]][0]['updates']}; maps binned from the previous one: {got[labels[0]][0]['rebinned']}"
+    )
+
+
 START = time.perf_counter()
 
 if __name__ == "__main__":
     if len(sys.argv) > 1 and sys.argv[1] == "--phases":
         print(json.dumps(phases(sys.argv[2], sys.argv[3])))
-    elif len(sys.argv) > 1 and sys.argv[1] == "--process":
+    elif len(sys.argv) > 1 and sys.argv[1] in ("--process", "--replay"):
         import argparse
 
         ap = argparse.ArgumentParser()
         ap.add_argument("--process", action="store_true")
+        ap.add_argument("--replay", action="store_true")
         ap.add_argument("--repeats", type=int, default=3)
         ap.add_argument("--previous", default=BEFORE)
         a = ap.parse_args()
-        process(a.repeats, a.previous)
+        if a.replay:
+            replay_section(a.repeats, a.previous)
+        else:
+            process(a.repeats, a.previous)
     else:
         main(float(sys.argv[1]) if len(sys.argv) > 1 else 30.0)
