@@ -59,14 +59,23 @@ def _in_main_thread() -> bool:
 _NUMBA = f"{os.sep}numba{os.sep}"
 
 
+#: finalizers the garbage collector runs in whatever frame it interrupted: an exception raised in
+#: one is printed ("Exception ignored in ...", a traceback) and dropped, the signal lost
+_FINALIZER_FILES = (os.sep + "weakref.py", os.sep + "_weakrefset.py")
+
+
 def unsafe_frame(frame) -> bool:
-    """An import (``importlib._bootstrap``) or numba's Python code (called back from a compiled
-    kernel) is on the stack of ``frame``: an exception raised here would become an ImportError,
-    a SystemError or a segfault."""
+    """An import (``importlib._bootstrap``), numba's Python code (called back from a compiled
+    kernel) or a finalizer (``__del__``, a weakref callback) is on the stack of ``frame``: an
+    exception raised here would become an ImportError, a SystemError or a segfault, or be
+    printed and dropped."""
     f = frame
     while f is not None:
-        name = f.f_code.co_filename
+        code = f.f_code
+        name = code.co_filename
         if name.startswith("<frozen importlib") or _NUMBA in name:
+            return True
+        if code.co_name == "__del__" or name.endswith(_FINALIZER_FILES):
             return True
         f = f.f_back
     return False
@@ -80,6 +89,7 @@ class _RaiseWhenSafe:
     _depth = 0
     _armed = False
     _saved_trace: Callable | None = None
+    _old_hook: Callable | None = None
 
     def _arm(self, frame) -> None:
         if self._armed:
@@ -95,6 +105,25 @@ class _RaiseWhenSafe:
         if self._armed:
             self._armed = False
             sys.settrace(self._saved_trace)
+
+    def _catch_dropped(self) -> None:
+        """An interrupt raised inside a finalizer (a weakref callback, ``__del__``) is dropped by
+        Python (``sys.unraisablehook``): taken back as pending, raised at the next safe line."""
+        self._old_hook = sys.unraisablehook
+
+        def hook(u) -> None:
+            if isinstance(u.exc_value, RunInterrupted) and self._old_hook is not None:
+                self.pending = self.pending or u.exc_value.signum
+                self._arm(sys._getframe(1))
+                return
+            (self._old_hook or sys.__unraisablehook__)(u)
+
+        sys.unraisablehook = hook
+
+    def _release_dropped(self) -> None:
+        if getattr(self, "_old_hook", None) is not None:
+            sys.unraisablehook = self._old_hook
+            self._old_hook = None
 
     def _trace(self, frame, event, arg):
         if self.pending is None or self._depth:
@@ -125,6 +154,7 @@ class SignalGuard(_RaiseWhenSafe):
             for s in SIGNAL_REASONS:
                 self._old[s] = signal.signal(s, self._handle)
             _ACTIVE.append(self)
+            self._catch_dropped()
         return self
 
     def __exit__(self, *exc) -> None:
@@ -132,6 +162,7 @@ class SignalGuard(_RaiseWhenSafe):
             signal.signal(s, old)
         self._old = {}
         self._disarm()
+        self._release_dropped()
         if self in _ACTIVE:
             _ACTIVE.remove(self)
 
@@ -193,6 +224,7 @@ class StopSignals(_RaiseWhenSafe):
         if _in_main_thread():
             for s in SIGNAL_REASONS:
                 self._old[s] = signal.signal(s, self._handle)
+            self._catch_dropped()
         return self
 
     def _handle(self, signum, frame) -> None:
@@ -213,6 +245,7 @@ class StopSignals(_RaiseWhenSafe):
             signal.signal(s, old)
         self._old = {}
         self._disarm()
+        self._release_dropped()
 
 
 __all__ = ["SIGNAL_REASONS", "RunInterrupted", "SignalGuard", "StopSignals", "held", "reason", "unsafe_frame"]

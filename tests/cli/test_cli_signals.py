@@ -497,3 +497,30 @@ def test_export_signal_after_its_first_file_ends_the_pair_complete(complete_run,
     _clean(r)
     assert r.returncode == 143 and "2 file(s) written, each complete" in r.stderr
     assert sorted(p.name for p in tmp_path.iterdir()) == ["map.pgm", "map.yaml"]
+
+
+@pytest.mark.parametrize("kind", ["__del__", "weakref"])
+def test_signal_inside_a_finalizer_is_raised_after_it(kind):
+    """A signal handled while the garbage collector runs a finalizer (found by fuzz/redteam.py:
+    SIGTERM during `evaluate`, matplotlib's weakref callbacks): raised in there, it was printed
+    ("Exception ignored in ...", a traceback) and dropped, the command going on to exit 0."""
+    import weakref
+
+    from roughsense.app.signals import RunInterrupted, SignalGuard
+
+    class Obj:
+        def __del__(self):
+            if kind == "__del__":
+                os.kill(os.getpid(), signal.SIGTERM)
+
+    after = []
+    with SignalGuard(), pytest.raises(RunInterrupted) as ei:
+        x = Obj()
+        if kind == "weakref":
+            d = weakref.WeakValueDictionary()
+            d["x"] = x
+            _ = weakref.ref(x, lambda r: os.kill(os.getpid(), signal.SIGTERM))
+        del x  # the finalizer runs here; the signal must survive it
+        after.append("next line")
+        after.append("and the one after")
+    assert ei.value.signum == signal.SIGTERM and len(after) <= 1
