@@ -48,6 +48,14 @@ MODEL_LABELS = {
     Model.FULL: "regression + kriged residuals",
 }
 
-from roughsense.core.models.suite import CorrectionSuite  # noqa: E402
-
 __all__ = ["MODEL_LABELS", "CorrectionSuite", "Model"]
+
+
+def __getattr__(name: str):
+    # the suite imports numba and the kriging (~0.2 s): only where it is used, not wherever a
+    # model code or label is read (viz.colors, the evaluation tables, notebooks)
+    if name == "CorrectionSuite":
+        from roughsense.core.models.suite import CorrectionSuite
+
+        return CorrectionSuite
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
