@@ -2,6 +2,6 @@
 
 import sys
 
-from roughsense.cli import main
+from roughsense.cli.entry import main
 
 sys.exit(main())

@@ -193,12 +193,25 @@ def main(argv: list[str] | None = None) -> int:
         with SignalGuard() as guard:
             guard.mark = written_mark()  # what this command writes: written_since(mark)
             try:
+                _raise_early_signal()
                 return _main(argv, guard)
             except KeyboardInterrupt as e:  # one that lands outside the command (parsing, imports)
                 return _interrupted(e, guard)
     finally:
         if argv is None:  # the process's command line (the script, python -m roughsense)
             _ignore_signals_while_exiting()
+
+
+def _raise_early_signal() -> None:
+    """A signal the process entry (:mod:`roughsense.cli.entry`) held while the command line was
+    being imported stops the command now, as if it had landed here."""
+    entry = sys.modules.get("roughsense.cli.entry")
+    if entry is not None and entry.pending:
+        from roughsense.app.signals import RunInterrupted
+
+        signum = entry.pending[0]
+        entry.pending.clear()
+        raise RunInterrupted(signum)
 
 
 class _PipeSafe:

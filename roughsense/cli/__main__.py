@@ -1,5 +1,5 @@
 import sys
 
-from roughsense.cli import main
+from roughsense.cli.entry import main
 
 sys.exit(main())
