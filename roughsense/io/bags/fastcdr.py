@@ -85,11 +85,11 @@ def _standard() -> dict:
         from roughsense.io.ros.messages import typestore
 
         ts = typestore(2)
-        _STANDARD = {t: ts.fielddefs[t] for t in _types(ts, IMU)}
+        _STANDARD = {t: ts.fielddefs[t] for t in message_types(ts, IMU)}
     return _STANDARD
 
 
-def _types(ts, name: str, seen: set | None = None) -> set:
+def message_types(ts, name: str, seen: set | None = None) -> set:
     """``name`` and every message type nested in it, in typestore ``ts``."""
     seen = set() if seen is None else seen
     if name in seen or name not in ts.fielddefs:
@@ -98,7 +98,7 @@ def _types(ts, name: str, seen: set | None = None) -> set:
     for _, desc in ts.fielddefs[name][1]:
         for part in _flatten(desc):
             if isinstance(part, str) and part in ts.fielddefs:
-                _types(ts, part, seen)
+                message_types(ts, part, seen)
     return seen
 
 

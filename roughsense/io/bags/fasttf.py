@@ -17,7 +17,7 @@ from __future__ import annotations
 import struct
 from collections.abc import Callable
 
-from roughsense.io.bags.fastcdr import Header, Time, Vector3
+from roughsense.io.bags.fastcdr import Header, Time, Vector3, message_types
 
 TF = "tf2_msgs/msg/TFMessage"
 _U32 = struct.Struct("<I")
@@ -114,27 +114,6 @@ def decode_tf_le(raw) -> TFMessage | None:
     return TFMessage(out)
 
 
-def _types(ts, name: str, seen: set | None = None) -> set:
-    """``name`` and every message type nested in it, in typestore ``ts``."""
-    seen = set() if seen is None else seen
-    if name in seen or name not in ts.fielddefs:
-        return seen
-    seen.add(name)
-    for _, desc in ts.fielddefs[name][1]:
-        for part in _flatten(desc):
-            if isinstance(part, str) and part in ts.fielddefs:
-                _types(ts, part, seen)
-    return seen
-
-
-def _flatten(x):
-    if isinstance(x, (tuple, list)):
-        for y in x:
-            yield from _flatten(y)
-    else:
-        yield x
-
-
 #: the standard definitions the fast path assumes (rosbags' field tables, ROS 2)
 _STANDARD: dict | None = None
 
@@ -145,7 +124,7 @@ def _standard() -> dict:
         from roughsense.io.ros.messages import typestore
 
         ts = typestore(2)
-        _STANDARD = {t: ts.fielddefs[t] for t in _types(ts, TF)}
+        _STANDARD = {t: ts.fielddefs[t] for t in message_types(ts, TF)}
     return _STANDARD
 
 
