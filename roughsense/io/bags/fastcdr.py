@@ -75,18 +75,17 @@ def decode_imu_le(raw) -> Imu | None:
     return Imu(Header(Time(sec, nsec), frame), Vector3(ax, ay, az))
 
 
-#: the standard definitions the fast path assumes (rosbags' field tables, ROS 2)
-_STANDARD: dict | None = None
+#: per message type, the standard definitions its fast path assumes (rosbags' field tables, ROS 2)
+_STANDARD: dict[str, dict] = {}
 
 
-def _standard() -> dict:
-    global _STANDARD
-    if _STANDARD is None:
+def _standard(name: str) -> dict:
+    if name not in _STANDARD:
         from roughsense.io.ros.messages import typestore
 
         ts = typestore(2)
-        _STANDARD = {t: ts.fielddefs[t] for t in message_types(ts, IMU)}
-    return _STANDARD
+        _STANDARD[name] = {t: ts.fielddefs[t] for t in message_types(ts, name)}
+    return _STANDARD[name]
 
 
 def message_types(ts, name: str, seen: set | None = None) -> set:
@@ -110,19 +109,25 @@ def _flatten(x):
         yield x
 
 
-def imu_decoder(reader) -> Callable | None:
-    """:func:`decode_imu_le` if ``reader`` (rosbags AnyReader) reads ROS 2 CDR and knows
-    ``sensor_msgs/msg/Imu`` by the standard definitions; None otherwise (use its deserialize)."""
+def fast_decoder(reader, name: str, decode: Callable) -> Callable | None:
+    """``decode`` if ``reader`` (rosbags AnyReader) reads ROS 2 CDR and knows message type
+    ``name`` (and every type nested in it) by the standard definitions; None otherwise (use its
+    deserialize)."""
     try:
         if not getattr(reader, "is2", False):
             return None
         ts = reader.typestore
-        std = _standard()
+        std = _standard(name)
         if {t: ts.fielddefs.get(t) for t in std} != std:
             return None
     except Exception:  # noqa: BLE001 - anything unusual: the general path
         return None
-    return decode_imu_le
+    return decode
+
+
+def imu_decoder(reader) -> Callable | None:
+    """:func:`decode_imu_le` where the bag's ``sensor_msgs/msg/Imu`` is the standard one."""
+    return fast_decoder(reader, IMU, decode_imu_le)
 
 
 __all__ = ["imu_decoder", "decode_imu_le", "IMU"]

@@ -17,7 +17,7 @@ from __future__ import annotations
 import struct
 from collections.abc import Callable
 
-from roughsense.io.bags.fastcdr import Header, Time, Vector3, message_types
+from roughsense.io.bags.fastcdr import Header, Time, Vector3, fast_decoder
 
 TF = "tf2_msgs/msg/TFMessage"
 _U32 = struct.Struct("<I")
@@ -114,33 +114,9 @@ def decode_tf_le(raw) -> TFMessage | None:
     return TFMessage(out)
 
 
-#: the standard definitions the fast path assumes (rosbags' field tables, ROS 2)
-_STANDARD: dict | None = None
-
-
-def _standard() -> dict:
-    global _STANDARD
-    if _STANDARD is None:
-        from roughsense.io.ros.messages import typestore
-
-        ts = typestore(2)
-        _STANDARD = {t: ts.fielddefs[t] for t in message_types(ts, TF)}
-    return _STANDARD
-
-
 def tf_decoder(reader) -> Callable | None:
-    """:func:`decode_tf_le` if ``reader`` (rosbags AnyReader) reads ROS 2 CDR and knows
-    ``tf2_msgs/msg/TFMessage`` by the standard definitions; None otherwise (use its deserialize)."""
-    try:
-        if not getattr(reader, "is2", False):
-            return None
-        ts = reader.typestore
-        std = _standard()
-        if {t: ts.fielddefs.get(t) for t in std} != std:
-            return None
-    except Exception:  # noqa: BLE001 - anything unusual: the general path
-        return None
-    return decode_tf_le
+    """:func:`decode_tf_le` where the bag's ``tf2_msgs/msg/TFMessage`` is the standard one."""
+    return fast_decoder(reader, TF, decode_tf_le)
 
 
 __all__ = ["TF", "decode_tf_le", "tf_decoder"]
