@@ -83,10 +83,9 @@ def _cell_ids_scaled(pts, inv, kx0, ky0, nx, lin):
 
 
 @njit(cache=True, nogil=True)
-def bin_points(pts, res, kx0, ky0, nx, ny, lin):
-    """Stable counting sort of the points by lattice cell over the rectangle (kx0, ky0, nx, ny).
-    ``lin``: scratch of n integers (int32 if nx * ny fits) for the cell ids. Returns (sorted
-    points, starts[nx*ny + 1])."""
+def _cell_starts(pts, res, kx0, ky0, nx, ny, lin):
+    """The cell id of every point into ``lin`` and the start of every cell in the sorted order
+    (starts[nx*ny + 1], a prefix sum of the counts)."""
     n = pts.shape[0]
     ncell = nx * ny
     if math.frexp(res)[0] == 0.5:  # res = 2^k (0.25 m, the default): a multiplication, exactly
@@ -98,6 +97,16 @@ def bin_points(pts, res, kx0, ky0, nx, ny, lin):
         starts[lin[i] + 1] += 1
     for c in range(ncell):
         starts[c + 1] += starts[c]
+    return starts
+
+
+@njit(cache=True, nogil=True)
+def bin_points(pts, res, kx0, ky0, nx, ny, lin):
+    """Stable counting sort of the points by lattice cell over the rectangle (kx0, ky0, nx, ny).
+    ``lin``: scratch of n integers (int32 if nx * ny fits) for the cell ids. Returns (sorted
+    points, starts[nx*ny + 1])."""
+    n = pts.shape[0]
+    starts = _cell_starts(pts, res, kx0, ky0, nx, ny, lin)
     pos = starts[:-1].copy()
     out = np.empty((n, 3))
     for i in range(n):
@@ -125,16 +134,7 @@ def common_prefix(a, b):
 def bin_points_src(pts, res, kx0, ky0, nx, ny, lin):
     """:func:`bin_points`, and ``src``: the index in ``pts`` of each sorted point (int32)."""
     n = pts.shape[0]
-    ncell = nx * ny
-    if math.frexp(res)[0] == 0.5:
-        _cell_ids_scaled(pts, 1.0 / res, kx0, ky0, nx, lin)
-    else:
-        _cell_ids(pts, res, kx0, ky0, nx, lin)
-    starts = np.zeros(ncell + 1, np.int64)
-    for i in range(n):
-        starts[lin[i] + 1] += 1
-    for c in range(ncell):
-        starts[c + 1] += starts[c]
+    starts = _cell_starts(pts, res, kx0, ky0, nx, ny, lin)
     pos = starts[:-1].copy()
     out = np.empty((n, 3))
     src = np.empty(n, np.int32)

@@ -81,22 +81,25 @@ def cell_signatures(pts, starts):
     zhi = np.full(C, -np.inf)
     u = pts.view(np.uint64)
     for c in range(C):
-        b = starts[c]
-        e = starts[c + 1]
-        if e == b:
-            continue
-        h = np.uint64(1469598103934665603)
-        lo = np.inf
-        hi = -np.inf
-        for i in range(b, e):
-            h = mix(h ^ (u[i, 0] * C1 + u[i, 1] * C2 + u[i, 2] * C3))
-            z = pts[i, 2]
-            lo = min(lo, z)
-            hi = max(hi, z)
-        sig[c] = mix(h ^ np.uint64(e - b)) | np.uint64(1)
-        zlo[c] = lo
-        zhi[c] = hi
+        if starts[c + 1] > starts[c]:
+            _signature(pts, u, starts[c], starts[c + 1], c, sig, zlo, zhi)
     return sig, zlo, zhi
+
+
+@njit(cache=True, nogil=True)
+def _signature(pts, u, b, e, c, sig, zlo, zhi):
+    """Cell ``c``'s signature and z range from its points ``b:e`` (at least one) into the arrays."""
+    h = np.uint64(1469598103934665603)
+    lo = np.inf
+    hi = -np.inf
+    for i in range(b, e):
+        h = mix(h ^ (u[i, 0] * C1 + u[i, 1] * C2 + u[i, 2] * C3))
+        z = pts[i, 2]
+        lo = min(lo, z)
+        hi = max(hi, z)
+    sig[c] = mix(h ^ np.uint64(e - b)) | np.uint64(1)
+    zlo[c] = lo
+    zhi[c] = hi
 
 
 @njit(cache=True, nogil=True)
@@ -113,15 +116,5 @@ def cell_signatures_update(pts, starts, changed, sig, zlo, zhi):
             sig[c] = np.uint64(0)
             zlo[c] = np.inf
             zhi[c] = -np.inf
-            continue
-        h = np.uint64(1469598103934665603)
-        lo = np.inf
-        hi = -np.inf
-        for i in range(b, e):
-            h = mix(h ^ (u[i, 0] * C1 + u[i, 1] * C2 + u[i, 2] * C3))
-            z = pts[i, 2]
-            lo = min(lo, z)
-            hi = max(hi, z)
-        sig[c] = mix(h ^ np.uint64(e - b)) | np.uint64(1)
-        zlo[c] = lo
-        zhi[c] = hi
+        else:
+            _signature(pts, u, b, e, c, sig, zlo, zhi)
